@@ -1,0 +1,116 @@
+"""Ellipsoidal limit surface of a soft-finger contact (thesis section 3.1.1, eqs. 3.3-3.17).
+
+Per finger the friction (f_y, tau) is bounded by (f_y/f_t,max)^2 + (tau/tau_max)^2 <= 1 with
+f_t,max = mu f_n (3.6) and tau_max = mu_tors f_n^(1+gamma) (3.9). Two symmetric fingers apply
+twice that (3.2), so the *load* that the grasp can hold lies inside the doubled ellipse.
+
+The scalar functions are numba-compiled so the plant kernels can inline them; the same code
+serves one state and a batch.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = [
+    "capacities",
+    "limit_surface_friction",
+    "normalized_load",
+    "slide_scale",
+]
+
+
+@njit(cache=True)
+def capacities(normal_force: float, mu: float, mu_tors: float, gamma: float) -> tuple[float, float]:
+    """Per-finger (f_t,max [N], tau_max [N*m]) for a normal force f_n >= 0 (eqs. 3.6, 3.9)."""
+    return mu * normal_force, mu_tors * normal_force ** (1.0 + gamma)
+
+
+@njit(cache=True)
+def limit_surface_friction(
+    v_y: float, omega: float, f_max: float, tau_max: float
+) -> tuple[float, float]:
+    """Per-finger sliding friction for object velocity (v_y, omega), eq. (2.12) with dv = -v.
+
+    Returns (0, 0) at zero velocity, where the friction is set-valued (stick).
+    """
+    # A^-1 dv / sqrt(dv^T A^-1 dv) with A^-1 = diag(f_max^2, tau_max^2)
+    wy = f_max * f_max * v_y
+    ww = tau_max * tau_max * omega
+    norm = math.sqrt(f_max * f_max * v_y * v_y + tau_max * tau_max * omega * omega)
+    if norm == 0.0:
+        return 0.0, 0.0
+    return -wy / norm, -ww / norm
+
+
+@njit(cache=True)
+def _load_terms(sigma: float, p: float, q: float, alpha_y: float, alpha_w: float) -> tuple[float, float]:
+    """g(sigma) = p^2/(sigma+alpha_y)^2 + q^2/(sigma+alpha_w)^2 and its derivative."""
+    g = 0.0
+    dg = 0.0
+    if p != 0.0:
+        u = sigma + alpha_y
+        g += (p / u) ** 2
+        dg -= 2.0 * p * p / (u * u * u)
+    if q != 0.0:
+        u = sigma + alpha_w
+        g += (q / u) ** 2
+        dg -= 2.0 * q * q / (u * u * u)
+    return g, dg
+
+
+@njit(cache=True)
+def slide_scale(p: float, q: float, alpha_y: float, alpha_w: float) -> float:
+    """Root sigma > 0 of p^2/(sigma+alpha_y)^2 + q^2/(sigma+alpha_w)^2 = 1, with p^2 + q^2 = 1.
+
+    This is DESIGN.md's step-3 equation scaled by R = |(f_max v*_y, tau_max omega*)|. We solve
+    G(sigma) = g(sigma)^(-1/2) - 1 = 0: G is a power mean of exponent -2 of (sigma + alpha_i),
+    hence increasing and concave, so Newton started left of the root (sigma_lo, where G <= 0)
+    climbs monotonically to it with quadratic convergence. The bracket [sigma_lo, 1] guards
+    against round-off.
+    """
+    lo = max(0.0, 1.0 - max(alpha_y, alpha_w))
+    hi = 1.0
+    sigma = lo
+    for _ in range(100):
+        g, dg = _load_terms(sigma, p, q, alpha_y, alpha_w)
+        if not (math.isfinite(g) and math.isfinite(dg)) or g == 0.0:
+            new = 0.5 * (lo + hi)
+        else:
+            G = 1.0 / math.sqrt(g) - 1.0
+            if G == 0.0:
+                return sigma
+            if G < 0.0:
+                lo = sigma
+            else:
+                hi = sigma
+            dG = -0.5 * dg / (g * math.sqrt(g))
+            new = sigma - G / dG if dG > 0.0 else 0.5 * (lo + hi)
+            if not (lo <= new <= hi):
+                new = 0.5 * (lo + hi)
+        if abs(new - sigma) <= 4e-16 * new or hi - lo <= 4e-16 * hi:
+            return new
+        sigma = new
+    return sigma
+
+
+def normalized_load(
+    load_force: np.ndarray | float,
+    load_torque: np.ndarray | float,
+    normal_force: np.ndarray | float,
+    mu: float,
+    mu_tors: float,
+    gamma: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(f'_g, tau'_g) = (f / 2 f_t,max, tau / 2 tau_max), eqs. (3.12)-(3.13).
+
+    The load lies inside the doubled limit surface (the grasp holds) iff f'^2 + tau'^2 <= 1.
+    """
+    fn = np.asarray(normal_force, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f_prime = np.asarray(load_force, dtype=float) / (2.0 * mu * fn)
+        t_prime = np.asarray(load_torque, dtype=float) / (2.0 * mu_tors * fn ** (1.0 + gamma))
+    return f_prime, t_prime

@@ -1,0 +1,286 @@
+"""The two plants of the thesis, stepped with an implicit (in velocity) stick-slip scheme.
+
+State vector (SI): ``[theta, y, omega, v_y]`` -- angle from the horizontal (rad, Fig. 3.3),
+translational slip along the grasp axis (m), and their rates. One row per object when
+batched, shape (N, 4).
+
+* **combined** (section 3.1.3, the default): ``M dv/dt = g + 2 f_c`` with the limit-surface
+  friction of eq. (3.24). Per step (DESIGN.md): free velocity ``v* = v + h M^-1 load``; if the
+  impulse needed to stop, ``-M v*/(2h)``, lies inside the limit surface the object sticks
+  (``v+ = 0``); otherwise the friction is evaluated at the end-of-step velocity (maximal
+  dissipation), which scales each component ``v+_i = v*_i s/(s + a_i)`` with one scalar root s.
+* **rotational** (section 3.1.2): 1-D Coulomb laws (3.29)/(3.30) whose capacities are the
+  limit-surface point in the direction of the load; in region A (|tau'| >= |f'|) the slip
+  velocity is the kinematic ratio (3.16)/(3.20), in region B it has its own dynamics. Each
+  1-D law is stepped implicitly too (exact stick).
+
+Positions advance with the new velocity (semi-implicit Euler). The scalar kernels are written
+once and reused by the batched driver, which the vector env calls.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numba import njit
+
+from pivot_gym.contact import capacities, slide_scale
+from pivot_gym.params import PlantParams
+
+__all__ = [
+    "MODELS",
+    "PlantStep",
+    "STATE_FIELDS",
+    "advance",
+    "as_param_matrix",
+    "kinetic_energy",
+    "step",
+    "step_combined",
+    "step_rotational",
+]
+
+STATE_FIELDS = ("theta", "y", "omega", "v_y")
+MODELS = ("combined", "rotational")
+Model = Literal["combined", "rotational"]
+
+
+@njit(cache=True)
+def _ratio_sq(num: float, den: float) -> float:
+    """(num/den)^2 with 0/0 -> 0 and x/0 -> inf (x != 0)."""
+    if num == 0.0:
+        return 0.0
+    if den == 0.0:
+        return math.inf
+    r = num / den
+    return r * r
+
+
+@njit(cache=True)
+def _coulomb_1d(v_free: float, inertia: float, capacity: float, dt: float) -> float:
+    """Implicit 1-D Coulomb step: stick if the stopping impulse fits, else slide at capacity."""
+    if abs(inertia * v_free) <= dt * capacity:
+        return 0.0
+    return v_free - math.copysign(dt * capacity / inertia, v_free)
+
+
+@njit(cache=True)
+def combined_velocity(
+    vy_free: float, w_free: float, fn: float, dt: float,
+    m: float, inertia: float, mu: float, mu_tors: float, gamma: float,
+) -> tuple[float, float]:
+    """End-of-step velocity of the combined model from the free velocity v* (DESIGN.md 2-3)."""
+    f_max, tau_max = capacities(fn, mu, mu_tors, gamma)
+    if f_max == 0.0 and tau_max == 0.0:
+        return vy_free, w_free  # no grip: free motion
+    # Stick test: (f_stick_y / f_max)^2 + (tau_stick / tau_max)^2 <= 1, f_stick = -M v*/(2h).
+    if _ratio_sq(m * vy_free, 2.0 * dt * f_max) + _ratio_sq(inertia * w_free, 2.0 * dt * tau_max) <= 1.0:
+        return 0.0, 0.0
+    p = f_max * abs(vy_free)
+    q = tau_max * abs(w_free)
+    r = math.hypot(p, q)
+    if r == 0.0:
+        return 0.0, 0.0
+    alpha_y = 2.0 * dt * f_max * f_max / (m * r)
+    alpha_w = 2.0 * dt * tau_max * tau_max / (inertia * r)
+    sigma = slide_scale(p / r, q / r, alpha_y, alpha_w)
+    return vy_free * (sigma / (sigma + alpha_y)), w_free * (sigma / (sigma + alpha_w))
+
+
+@njit(cache=True)
+def rotational_velocity(
+    vy: float, vy_free: float, w_free: float, f_load: float, tau_load: float, fn: float, dt: float,
+    m: float, inertia: float, mu: float, mu_tors: float, gamma: float,
+) -> tuple[float, float]:
+    """End-of-step velocity of the rotational model (eqs. 3.19-3.22, 3.29-3.30)."""
+    f_max, tau_max = capacities(fn, mu, mu_tors, gamma)
+    if f_max == 0.0 and tau_max == 0.0:
+        return vy_free, w_free
+    # Direction of the load on the normalized circle: (f', tau') / |(f', tau')|, written
+    # without dividing by the capacities so f_n -> 0 stays finite.
+    a = abs(f_load) * tau_max  # ~ |f'|
+    b = abs(tau_load) * f_max  # ~ |tau'|
+    d = math.hypot(a, b)
+    cos_phi = 1.0 if d == 0.0 else b / d  # |cos(arctan(f'/tau'))|
+    sin_phi = 0.0 if d == 0.0 else a / d
+    w_new = _coulomb_1d(w_free, inertia, 2.0 * tau_max * cos_phi, dt)
+    if b >= a:
+        # Region A: v_y = -|lambda f'/tau' omega| (3.20), lambda = tau_max/f_max (3.17);
+        # lambda |f'/tau'| = tau_max^2 |f| / (f_max^2 |tau|). Sign follows the load force.
+        num = tau_max * tau_max * abs(f_load)
+        ratio = 0.0 if num == 0.0 else num / (f_max * f_max * abs(tau_load))
+        return math.copysign(ratio * abs(w_new), f_load), w_new
+    # Region B: translational Coulomb dynamics (3.30) with capacity 2 |f_t|.
+    return _coulomb_1d(vy_free, m, 2.0 * f_max * sin_phi, dt), w_new
+    # (vy is unused in region B beyond vy_free; it is kept in the signature for clarity)
+
+
+@njit(cache=True)
+def substep(
+    model: int, theta: float, y: float, w: float, vy: float, fn: float, dt: float,
+    m: float, l_center: float, inertia: float, g: float, mu: float, mu_tors: float, gamma: float,
+    f_ext: float, tau_ext: float,
+) -> tuple[float, float, float, float, float, float]:
+    """One plant step of length dt. Returns (theta, y, omega, v_y, friction_y, friction_tau).
+
+    The friction returned is the total applied by both fingers, averaged over the step
+    (impulse / dt), so it can be checked against the doubled limit surface.
+    """
+    f_load = -m * g + f_ext
+    tau_load = -m * g * l_center * math.cos(theta) + tau_ext
+    vy_free = vy + dt * f_load / m
+    w_free = w + dt * tau_load / inertia
+    if model == 0:
+        vy_new, w_new = combined_velocity(vy_free, w_free, fn, dt, m, inertia, mu, mu_tors, gamma)
+    else:
+        vy_new, w_new = rotational_velocity(
+            vy, vy_free, w_free, f_load, tau_load, fn, dt, m, inertia, mu, mu_tors, gamma
+        )
+    fric_y = m * (vy_new - vy_free) / dt
+    fric_tau = inertia * (w_new - w_free) / dt
+    return theta + dt * w_new, y + dt * vy_new, w_new, vy_new, fric_y, fric_tau
+
+
+@njit(cache=True)
+def _advance_batch(
+    model: int, params: np.ndarray, state: np.ndarray, fn: np.ndarray, dt: float,
+    n_substeps: int, ext: np.ndarray, out_state: np.ndarray, out_friction: np.ndarray,
+) -> None:
+    for i in range(state.shape[0]):
+        m, l_c, inertia, g, mu, mu_tors, gamma = (
+            params[i, 0], params[i, 1], params[i, 2], params[i, 3], params[i, 4], params[i, 5],
+            params[i, 6],
+        )
+        theta, y, w, vy = state[i, 0], state[i, 1], state[i, 2], state[i, 3]
+        fy = 0.0
+        ftau = 0.0
+        for _ in range(n_substeps):
+            theta, y, w, vy, fy, ftau = substep(
+                model, theta, y, w, vy, fn[i], dt, m, l_c, inertia, g, mu, mu_tors, gamma,
+                ext[i, 0], ext[i, 1],
+            )
+        out_state[i, 0] = theta
+        out_state[i, 1] = y
+        out_state[i, 2] = w
+        out_state[i, 3] = vy
+        out_friction[i, 0] = fy
+        out_friction[i, 1] = ftau
+
+
+def advance(
+    model_code: int, params: np.ndarray, state: np.ndarray, normal_force: np.ndarray, dt: float,
+    n_substeps: int, external: np.ndarray, out_state: np.ndarray, out_friction: np.ndarray,
+) -> None:
+    """Unchecked hot path for the envs: all arrays float64, C-contiguous, pre-validated.
+
+    params (N, 7), state (N, 4), normal_force (N,), external (N, 2) = (f_ext, tau_ext);
+    writes out_state (N, 4) and out_friction (N, 2) (friction of the last substep).
+    """
+    _advance_batch(model_code, params, state, normal_force, dt, n_substeps, external, out_state, out_friction)
+
+
+def as_param_matrix(params: PlantParams | np.ndarray | list[PlantParams], n: int) -> np.ndarray:
+    """Broadcast one PlantParams, a list of them, or an (N, 7) array to an (n, 7) matrix."""
+    if isinstance(params, PlantParams):
+        return np.ascontiguousarray(np.broadcast_to(params.as_vector(), (n, 7)))
+    if isinstance(params, (list, tuple)):
+        mat = np.stack([p.as_vector() for p in params])
+    else:
+        mat = np.asarray(params, dtype=np.float64)
+        if mat.ndim == 1:
+            mat = mat[None, :]
+    if mat.shape[-1] != 7 or mat.ndim != 2:
+        raise ValueError(f"params matrix must have shape (N, 7), got {mat.shape}")
+    if mat.shape[0] == 1 and n != 1:
+        mat = np.broadcast_to(mat, (n, 7))
+    if mat.shape[0] != n:
+        raise ValueError(f"params has {mat.shape[0]} rows but the state has {n}")
+    if not np.all(np.isfinite(mat)):
+        raise ValueError("params contain NaN or inf")
+    return np.ascontiguousarray(mat, dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class PlantStep:
+    """Result of :func:`step`: the new state and the total friction (N, N*m) of the last substep."""
+
+    state: np.ndarray
+    friction: np.ndarray
+
+
+def _check_array(name: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
+    arr = np.asarray(value, dtype=np.float64)
+    try:
+        arr = np.broadcast_to(arr, shape)
+    except ValueError:
+        raise ValueError(f"{name} has shape {np.shape(value)}, expected {shape} or broadcastable") from None
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return np.ascontiguousarray(arr)
+
+
+def step(
+    params: PlantParams | np.ndarray | list[PlantParams],
+    state: np.ndarray,
+    normal_force: float | np.ndarray,
+    dt: float,
+    external_force: float | np.ndarray = 0.0,
+    external_torque: float | np.ndarray = 0.0,
+    *,
+    model: Model = "combined",
+    substeps: int = 1,
+) -> PlantStep:
+    """Advance one state (shape (4,)) or a batch (shape (N, 4)) by ``substeps`` steps of ``dt``.
+
+    Pure: the inputs are not modified. ``normal_force`` (N, one finger's grasp force, >= 0),
+    ``external_force`` (N, along y) and ``external_torque`` (N*m) are held constant over the call.
+    """
+    if model not in MODELS:
+        raise ValueError(f"unknown plant model {model!r}; choose one of {MODELS}")
+    if not (isinstance(dt, (int, float, np.floating)) and math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be a finite positive number of seconds, got {dt!r}")
+    if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
+        raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+    st = np.asarray(state, dtype=np.float64)
+    single = st.ndim == 1
+    if st.shape[-1:] != (4,) or st.ndim not in (1, 2):
+        raise ValueError(f"state must have shape (4,) or (N, 4) = {STATE_FIELDS}, got {st.shape}")
+    st2 = np.ascontiguousarray(st.reshape(-1, 4))
+    if not np.all(np.isfinite(st2)):
+        raise ValueError(f"state must be finite, got {state!r}")
+    n = st2.shape[0]
+    fn = _check_array("normal_force", normal_force, (n,))
+    if np.any(fn < 0):
+        raise ValueError(f"normal_force must be >= 0 N (a gripper can only push), got {normal_force!r}")
+    ext = np.ascontiguousarray(
+        np.stack(
+            [_check_array("external_force", external_force, (n,)),
+             _check_array("external_torque", external_torque, (n,))],
+            axis=1,
+        )
+    )
+    pmat = as_param_matrix(params, n)
+    out = np.empty_like(st2)
+    fric = np.empty((n, 2))
+    advance(MODELS.index(model), pmat, st2, fn, float(dt), int(substeps), ext, out, fric)
+    if single:
+        return PlantStep(out[0], fric[0])
+    return PlantStep(out, fric)
+
+
+def step_combined(params, state, normal_force, dt, external_force=0.0, external_torque=0.0) -> np.ndarray:  # noqa: ANN001
+    """Combined model (3.1.3): ``(params, state, f_n, dt, f_ext, tau_ext) -> state``."""
+    return step(params, state, normal_force, dt, external_force, external_torque, model="combined").state
+
+
+def step_rotational(params, state, normal_force, dt, external_force=0.0, external_torque=0.0) -> np.ndarray:  # noqa: ANN001
+    """Rotational model (3.1.2): ``(params, state, f_n, dt, f_ext, tau_ext) -> state``."""
+    return step(params, state, normal_force, dt, external_force, external_torque, model="rotational").state
+
+
+def kinetic_energy(params: PlantParams, state: np.ndarray) -> np.ndarray:
+    """0.5 (m v_y^2 + I omega^2) in J."""
+    st = np.asarray(state, dtype=float)
+    return 0.5 * (params.obj.mass * st[..., 3] ** 2 + params.obj.inertia * st[..., 2] ** 2)
