@@ -30,9 +30,7 @@ def capacities(normal_force: float, mu: float, mu_tors: float, gamma: float) -> 
 
 
 @njit(cache=True)
-def limit_surface_friction(
-    v_y: float, omega: float, f_max: float, tau_max: float
-) -> tuple[float, float]:
+def limit_surface_friction(v_y: float, omega: float, f_max: float, tau_max: float) -> tuple[float, float]:
     """Per-finger sliding friction for object velocity (v_y, omega), eq. (2.12) with dv = -v.
 
     Returns (0, 0) at zero velocity, where the friction is set-valued (stick).
@@ -51,14 +49,13 @@ def _load_terms(sigma: float, p: float, q: float, alpha_y: float, alpha_w: float
     """g(sigma) = p^2/(sigma+alpha_y)^2 + q^2/(sigma+alpha_w)^2 and its derivative."""
     g = 0.0
     dg = 0.0
-    if p != 0.0:
-        u = sigma + alpha_y
-        g += (p / u) ** 2
-        dg -= 2.0 * p * p / (u * u * u)
-    if q != 0.0:
-        u = sigma + alpha_w
-        g += (q / u) ** 2
-        dg -= 2.0 * q * q / (u * u * u)
+    for c, a in ((p, alpha_y), (q, alpha_w)):
+        if c != 0.0:
+            u = sigma + a
+            if u == 0.0:
+                return math.inf, -math.inf
+            g += (c / u) ** 2
+            dg -= 2.0 * c * c / (u * u * u)
     return g, dg
 
 
@@ -87,8 +84,9 @@ def slide_scale(p: float, q: float, alpha_y: float, alpha_w: float) -> float:
                 lo = sigma
             else:
                 hi = sigma
-            dG = -0.5 * dg / (g * math.sqrt(g))
-            new = sigma - G / dG if dG > 0.0 else 0.5 * (lo + hi)
+            den = g * math.sqrt(g)
+            dG = -0.5 * dg / den if den > 0.0 and math.isfinite(den) else 0.0
+            new = sigma - G / dG if dG > 0.0 and math.isfinite(dG) else 0.5 * (lo + hi)
             if not (lo <= new <= hi):
                 new = 0.5 * (lo + hi)
         if abs(new - sigma) <= 4e-16 * new or hi - lo <= 4e-16 * hi:

@@ -13,13 +13,13 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 __all__ = [
+    "MU_TORS_THESIS_MISMATCH",
+    "PARAM_VECTOR_FIELDS",
+    "THESIS_TABLE_3_1",
+    "THESIS_TABLE_5_3",
     "ContactParams",
     "ObjectParams",
     "PlantParams",
-    "THESIS_TABLE_3_1",
-    "THESIS_TABLE_5_3",
-    "MU_TORS_THESIS_MISMATCH",
-    "PARAM_VECTOR_FIELDS",
 ]
 
 

@@ -32,8 +32,8 @@ from pivot_gym.params import PlantParams
 
 __all__ = [
     "MODELS",
-    "PlantStep",
     "STATE_FIELDS",
+    "PlantStep",
     "advance",
     "as_param_matrix",
     "kinetic_energy",
@@ -59,45 +59,88 @@ def _ratio_sq(num: float, den: float) -> float:
 
 
 @njit(cache=True)
-def _coulomb_1d(v_free: float, inertia: float, capacity: float, dt: float) -> float:
-    """Implicit 1-D Coulomb step: stick if the stopping impulse fits, else slide at capacity."""
+def _coulomb_1d(v_free: float, inertia: float, capacity: float, dt: float) -> tuple[float, float]:
+    """Implicit 1-D Coulomb step -> (new velocity, friction). Stick if the stopping impulse
+    fits in the capacity, else slide with the friction at capacity against the motion."""
     if abs(inertia * v_free) <= dt * capacity:
-        return 0.0
-    return v_free - math.copysign(dt * capacity / inertia, v_free)
+        return 0.0, -inertia * v_free / dt
+    friction = -math.copysign(capacity, v_free)
+    return v_free + dt * friction / inertia, friction
 
 
 @njit(cache=True)
 def combined_velocity(
-    vy_free: float, w_free: float, fn: float, dt: float,
-    m: float, inertia: float, mu: float, mu_tors: float, gamma: float,
-) -> tuple[float, float]:
-    """End-of-step velocity of the combined model from the free velocity v* (DESIGN.md 2-3)."""
+    vy_free: float,
+    w_free: float,
+    fn: float,
+    dt: float,
+    m: float,
+    inertia: float,
+    mu: float,
+    mu_tors: float,
+    gamma: float,
+) -> tuple[float, float, float, float]:
+    """End-of-step velocity and total friction of the combined model from v* (DESIGN.md 2-3).
+
+    Returns (v_y, omega, friction_y, friction_tau); the friction is computed in closed form,
+    not as a velocity difference, so it stays accurate for tiny dt.
+    """
     f_max, tau_max = capacities(fn, mu, mu_tors, gamma)
     if f_max == 0.0 and tau_max == 0.0:
-        return vy_free, w_free  # no grip: free motion
+        return vy_free, w_free, 0.0, 0.0  # no grip: free motion
+    # A degenerate surface (mu = 0 or mu_tors = 0) is a segment: that axis moves freely and
+    # the other obeys its 1-D Coulomb law.
+    if f_max == 0.0:
+        w_new, fric_w = _coulomb_1d(w_free, inertia, 2.0 * tau_max, dt)
+        return vy_free, w_new, 0.0, fric_w
+    if tau_max == 0.0:
+        vy_new, fric_y = _coulomb_1d(vy_free, m, 2.0 * f_max, dt)
+        return vy_new, w_free, fric_y, 0.0
     # Stick test: (f_stick_y / f_max)^2 + (tau_stick / tau_max)^2 <= 1, f_stick = -M v*/(2h).
     if _ratio_sq(m * vy_free, 2.0 * dt * f_max) + _ratio_sq(inertia * w_free, 2.0 * dt * tau_max) <= 1.0:
-        return 0.0, 0.0
+        return 0.0, 0.0, -m * vy_free / dt, -inertia * w_free / dt
     p = f_max * abs(vy_free)
     q = tau_max * abs(w_free)
     r = math.hypot(p, q)
     if r == 0.0:
-        return 0.0, 0.0
-    alpha_y = 2.0 * dt * f_max * f_max / (m * r)
-    alpha_w = 2.0 * dt * tau_max * tau_max / (inertia * r)
-    sigma = slide_scale(p / r, q / r, alpha_y, alpha_w)
-    return vy_free * (sigma / (sigma + alpha_y)), w_free * (sigma / (sigma + alpha_w))
+        # Not stuck, yet no capacity acts on the moving components (mu or mu_tors is zero):
+        # they move freely, and a component at rest stays at rest.
+        return vy_free, w_free, 0.0, 0.0
+    p_hat = p / r
+    q_hat = q / r
+    # alpha_i = a_i / R with a_y = 2h f_max^2/m, a_w = 2h tau_max^2/I; f_max/R = p_hat/|v*_y|
+    # avoids under/overflow for f_n -> 0 and huge f_n. A term with p_hat = 0 plays no role.
+    alpha_y = 2.0 * dt * f_max / m * (p_hat / abs(vy_free)) if p_hat > 0.0 else 0.0
+    alpha_w = 2.0 * dt * tau_max / inertia * (q_hat / abs(w_free)) if q_hat > 0.0 else 0.0
+    sigma = slide_scale(p_hat, q_hat, alpha_y, alpha_w)
+    # Twice eq. (2.12) at v+: -2 A^-1 v+ / |v+|_{A^-1}, written with v+_i = v*_i s/(s + a_i).
+    fric_y = -2.0 * f_max * math.copysign(p_hat, vy_free) / (sigma + alpha_y) if p_hat > 0.0 else 0.0
+    fric_w = -2.0 * tau_max * math.copysign(q_hat, w_free) / (sigma + alpha_w) if q_hat > 0.0 else 0.0
+    # A component without friction capacity (or at rest) keeps its free velocity.
+    vy_new = vy_free * (sigma / (sigma + alpha_y)) if p_hat > 0.0 else vy_free
+    w_new = w_free * (sigma / (sigma + alpha_w)) if q_hat > 0.0 else w_free
+    return vy_new, w_new, fric_y, fric_w
 
 
 @njit(cache=True)
 def rotational_velocity(
-    vy: float, vy_free: float, w_free: float, f_load: float, tau_load: float, fn: float, dt: float,
-    m: float, inertia: float, mu: float, mu_tors: float, gamma: float,
-) -> tuple[float, float]:
-    """End-of-step velocity of the rotational model (eqs. 3.19-3.22, 3.29-3.30)."""
+    vy: float,
+    vy_free: float,
+    w_free: float,
+    f_load: float,
+    tau_load: float,
+    fn: float,
+    dt: float,
+    m: float,
+    inertia: float,
+    mu: float,
+    mu_tors: float,
+    gamma: float,
+) -> tuple[float, float, float, float]:
+    """End-of-step velocity and friction of the rotational model (eqs. 3.19-3.22, 3.29-3.30)."""
     f_max, tau_max = capacities(fn, mu, mu_tors, gamma)
     if f_max == 0.0 and tau_max == 0.0:
-        return vy_free, w_free
+        return vy_free, w_free, 0.0, 0.0
     # Direction of the load on the normalized circle: (f', tau') / |(f', tau')|, written
     # without dividing by the capacities so f_n -> 0 stays finite.
     a = abs(f_load) * tau_max  # ~ |f'|
@@ -105,23 +148,38 @@ def rotational_velocity(
     d = math.hypot(a, b)
     cos_phi = 1.0 if d == 0.0 else b / d  # |cos(arctan(f'/tau'))|
     sin_phi = 0.0 if d == 0.0 else a / d
-    w_new = _coulomb_1d(w_free, inertia, 2.0 * tau_max * cos_phi, dt)
+    w_new, fric_w = _coulomb_1d(w_free, inertia, 2.0 * tau_max * cos_phi, dt)
     if b >= a:
         # Region A: v_y = -|lambda f'/tau' omega| (3.20), lambda = tau_max/f_max (3.17);
         # lambda |f'/tau'| = tau_max^2 |f| / (f_max^2 |tau|). Sign follows the load force.
+        # This slip is kinematic; its "friction" is the force that the velocity change implies.
         num = tau_max * tau_max * abs(f_load)
         ratio = 0.0 if num == 0.0 else num / (f_max * f_max * abs(tau_load))
-        return math.copysign(ratio * abs(w_new), f_load), w_new
+        vy_new = math.copysign(ratio * abs(w_new), f_load)
+        return vy_new, w_new, m * (vy_new - vy_free) / dt, fric_w
     # Region B: translational Coulomb dynamics (3.30) with capacity 2 |f_t|.
-    return _coulomb_1d(vy_free, m, 2.0 * f_max * sin_phi, dt), w_new
-    # (vy is unused in region B beyond vy_free; it is kept in the signature for clarity)
+    vy_new, fric_y = _coulomb_1d(vy_free, m, 2.0 * f_max * sin_phi, dt)
+    return vy_new, w_new, fric_y, fric_w
 
 
 @njit(cache=True)
 def substep(
-    model: int, theta: float, y: float, w: float, vy: float, fn: float, dt: float,
-    m: float, l_center: float, inertia: float, g: float, mu: float, mu_tors: float, gamma: float,
-    f_ext: float, tau_ext: float,
+    model: int,
+    theta: float,
+    y: float,
+    w: float,
+    vy: float,
+    fn: float,
+    dt: float,
+    m: float,
+    l_center: float,
+    inertia: float,
+    g: float,
+    mu: float,
+    mu_tors: float,
+    gamma: float,
+    f_ext: float,
+    tau_ext: float,
 ) -> tuple[float, float, float, float, float, float]:
     """One plant step of length dt. Returns (theta, y, omega, v_y, friction_y, friction_tau).
 
@@ -133,24 +191,36 @@ def substep(
     vy_free = vy + dt * f_load / m
     w_free = w + dt * tau_load / inertia
     if model == 0:
-        vy_new, w_new = combined_velocity(vy_free, w_free, fn, dt, m, inertia, mu, mu_tors, gamma)
+        vy_new, w_new, fric_y, fric_tau = combined_velocity(
+            vy_free, w_free, fn, dt, m, inertia, mu, mu_tors, gamma
+        )
     else:
-        vy_new, w_new = rotational_velocity(
+        vy_new, w_new, fric_y, fric_tau = rotational_velocity(
             vy, vy_free, w_free, f_load, tau_load, fn, dt, m, inertia, mu, mu_tors, gamma
         )
-    fric_y = m * (vy_new - vy_free) / dt
-    fric_tau = inertia * (w_new - w_free) / dt
     return theta + dt * w_new, y + dt * vy_new, w_new, vy_new, fric_y, fric_tau
 
 
 @njit(cache=True)
 def _advance_batch(
-    model: int, params: np.ndarray, state: np.ndarray, fn: np.ndarray, dt: float,
-    n_substeps: int, ext: np.ndarray, out_state: np.ndarray, out_friction: np.ndarray,
+    model: int,
+    params: np.ndarray,
+    state: np.ndarray,
+    fn: np.ndarray,
+    dt: float,
+    n_substeps: int,
+    ext: np.ndarray,
+    out_state: np.ndarray,
+    out_friction: np.ndarray,
 ) -> None:
     for i in range(state.shape[0]):
         m, l_c, inertia, g, mu, mu_tors, gamma = (
-            params[i, 0], params[i, 1], params[i, 2], params[i, 3], params[i, 4], params[i, 5],
+            params[i, 0],
+            params[i, 1],
+            params[i, 2],
+            params[i, 3],
+            params[i, 4],
+            params[i, 5],
             params[i, 6],
         )
         theta, y, w, vy = state[i, 0], state[i, 1], state[i, 2], state[i, 3]
@@ -158,8 +228,22 @@ def _advance_batch(
         ftau = 0.0
         for _ in range(n_substeps):
             theta, y, w, vy, fy, ftau = substep(
-                model, theta, y, w, vy, fn[i], dt, m, l_c, inertia, g, mu, mu_tors, gamma,
-                ext[i, 0], ext[i, 1],
+                model,
+                theta,
+                y,
+                w,
+                vy,
+                fn[i],
+                dt,
+                m,
+                l_c,
+                inertia,
+                g,
+                mu,
+                mu_tors,
+                gamma,
+                ext[i, 0],
+                ext[i, 1],
             )
         out_state[i, 0] = theta
         out_state[i, 1] = y
@@ -170,8 +254,15 @@ def _advance_batch(
 
 
 def advance(
-    model_code: int, params: np.ndarray, state: np.ndarray, normal_force: np.ndarray, dt: float,
-    n_substeps: int, external: np.ndarray, out_state: np.ndarray, out_friction: np.ndarray,
+    model_code: int,
+    params: np.ndarray,
+    state: np.ndarray,
+    normal_force: np.ndarray,
+    dt: float,
+    n_substeps: int,
+    external: np.ndarray,
+    out_state: np.ndarray,
+    out_friction: np.ndarray,
 ) -> None:
     """Unchecked hot path for the envs: all arrays float64, C-contiguous, pre-validated.
 
@@ -256,8 +347,10 @@ def step(
         raise ValueError(f"normal_force must be >= 0 N (a gripper can only push), got {normal_force!r}")
     ext = np.ascontiguousarray(
         np.stack(
-            [_check_array("external_force", external_force, (n,)),
-             _check_array("external_torque", external_torque, (n,))],
+            [
+                _check_array("external_force", external_force, (n,)),
+                _check_array("external_torque", external_torque, (n,)),
+            ],
             axis=1,
         )
     )
@@ -270,12 +363,12 @@ def step(
     return PlantStep(out, fric)
 
 
-def step_combined(params, state, normal_force, dt, external_force=0.0, external_torque=0.0) -> np.ndarray:  # noqa: ANN001
+def step_combined(params, state, normal_force, dt, external_force=0.0, external_torque=0.0) -> np.ndarray:
     """Combined model (3.1.3): ``(params, state, f_n, dt, f_ext, tau_ext) -> state``."""
     return step(params, state, normal_force, dt, external_force, external_torque, model="combined").state
 
 
-def step_rotational(params, state, normal_force, dt, external_force=0.0, external_torque=0.0) -> np.ndarray:  # noqa: ANN001
+def step_rotational(params, state, normal_force, dt, external_force=0.0, external_torque=0.0) -> np.ndarray:
     """Rotational model (3.1.2): ``(params, state, f_n, dt, f_ext, tau_ext) -> state``."""
     return step(params, state, normal_force, dt, external_force, external_torque, model="rotational").state
 
