@@ -8,6 +8,9 @@ from pivot_gym.params import (
     ObjectParams,
     PlantParams,
 )
+from pivot_gym.registration import register_envs
+
+register_envs()
 
 __version__ = "0.1.0"
 

@@ -1,0 +1,255 @@
+"""PivotEnv-v0: gravity pivoting of a grasped object by controlling the grasp force.
+
+The env class is a thin layer over :class:`pivot_gym.task.TaskBatch` with one env (the task
+logic is written once, batched, and shared with :class:`pivot_gym.vector.PivotVectorEnv`).
+Drawing lives in :mod:`pivot_gym.render`, imported on the first ``render()``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+
+from pivot_gym.params import PARAM_VECTOR_FIELDS, PlantParams
+from pivot_gym.reference import Reference
+from pivot_gym.task import (
+    E_GOAL,
+    E_THETA0,
+    O_FORCE,
+    O_OVERSHOOT,
+    O_SLIP,
+    O_SUCCESS,
+    O_TERMINATED,
+    O_TRACK_ERR,
+    TaskBatch,
+    TaskConfig,
+    observation_bounds,
+)
+
+__all__ = ["PivotEnv", "make_config"]
+
+_ACTION_SHAPE = (1,)
+
+
+def make_config(owner: str, kwargs: dict[str, Any]) -> TaskConfig:
+    """TaskConfig from constructor keyword arguments; an unknown name raises naming it."""
+    try:
+        return TaskConfig(**kwargs)
+    except TypeError as exc:
+        if "unexpected keyword argument" in str(exc):
+            raise TypeError(f"{owner}: {str(exc).split(': ', 1)[-1]}") from None
+        raise
+
+
+def scalar_info(info: dict[str, Any]) -> dict[str, Any]:
+    """Convert a batched info dict of length-1 arrays to Python scalars (recursively)."""
+    return {
+        k: scalar_info(v) if isinstance(v, dict) else v[0].item() if hasattr(v[0], "item") else v[0]
+        for k, v in info.items()
+    }
+
+
+def observation_space(config: TaskConfig) -> gym.spaces.Box:
+    low, high = observation_bounds(config.force_limit)
+    return gym.spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+
+
+def action_space(config: TaskConfig) -> gym.spaces.Box:
+    if config.normalized_action:
+        return gym.spaces.Box(-1.0, 1.0, _ACTION_SHAPE, dtype=np.float32)
+    return gym.spaces.Box(0.0, config.force_limit, _ACTION_SHAPE, dtype=np.float32)
+
+
+class PivotEnv(gym.Env[np.ndarray, np.ndarray]):
+    r"""
+    ## Description
+    A parallel-jaw gripper holds a rod-like object (thesis Table 3.1: 48.5 g, centre of mass
+    12.22 cm from the grasp) by friction between two soft fingertips. By loosening the grip,
+    the policy lets gravity turn the object about the grasp axis from `theta_0` down to the
+    goal angle `theta_goal` ("passive pivoting"), following the reference trajectory of
+    eq. (4.1) (a trapezoidal-velocity move filtered by `lambda0^2 / (p + lambda0)^2`). Gravity can
+    only turn the object downwards: an overshoot past the goal can never be undone. The contact
+    is an ellipsoidal limit surface (`f_t,max = mu f_n`, `tau_max = mu_tors f_n^(1+gamma)`), so
+    rotating also lets the object slide along the grasp (slip `y`), which should stay small.
+    The torsional friction coefficient `mu_tors` is drawn anew every episode and is never
+    observed. The default plant is the combined model (thesis 3.1.3); `model="rotational"` selects
+    the rotational model (3.1.2). Angles are measured from the horizontal (Fig. 3.3).
+
+    ## Action Space
+    `Box(-1, 1, (1,), float32)`: the grasp normal force of one finger, normalized,
+    `f_n = force_limit * (a + 1) / 2` (`pivot_gym.spaces.action_to_force`). With
+    `normalized_action=False` the action is the force itself, `Box(0, force_limit, (1,))` in N.
+    Out-of-range actions are clipped to [0, force_limit] N; NaN or inf raise `ValueError`, a
+    shape other than (1,) raises `ValueError`. The force is held for one control period
+    (default 10 ms = 5 plant steps of 2 ms). Default `force_limit` = 50 N (see docs/env.md).
+
+    ## Observation Space
+    `Box(float32, (10,))`, layout `pivot_gym.spaces.OBS_FIELDS`, SI units. Values are clipped
+    to the bounds (only reachable with non-default settings).
+
+    | Num | Observation                                     | Min    | Max    | Unit    |
+    |-----|-------------------------------------------------|--------|--------|---------|
+    | 0   | `theta`: object angle                           | -2 pi  | 2 pi   | rad     |
+    | 1   | `omega`: angular velocity                       | -1e3   | 1e3    | rad/s   |
+    | 2   | `theta_ref`: reference angle (eq. 4.1)          | -2 pi  | 2 pi   | rad     |
+    | 3   | `omega_ref`: reference velocity                 | -1e3   | 1e3    | rad/s   |
+    | 4   | `alpha_ref`: reference acceleration             | -1e5   | 1e5    | rad/s^2 |
+    | 5   | `theta_goal`: goal angle                        | -2 pi  | 2 pi   | rad     |
+    | 6   | `slip_y`: slip along the grasp since reset      | -1     | 1      | m       |
+    | 7   | `slip_vy`: slip velocity                        | -1e3   | 1e3    | m/s     |
+    | 8   | `last_force`: force of the previous period      | 0      | f_lim  | N       |
+    | 9   | `time`: time since reset                        | 0      | 1e5    | s       |
+
+    `mu_tors` is not observed. `last_force` is 0 right after reset.
+
+    ## Rewards
+    Per step, with `e = theta - theta_ref`:
+    `r = 1.0 * exp(-|e| / 2 deg) - 20 * (increase of the overshoot past the goal, deg)
+    - 20 * |slip during the step, mm| - 100 * [terminated]`.
+    The tracking term is in [0, 1] so a well-held episode of 600 steps earns up to 600; the
+    overshoot term is charged once when the overshoot grows (it is irreversible), the slip term
+    sums to 20 per mm of total slip. Weights: argument `reward_weights`; reasons in docs/env.md.
+
+    ## Starting State
+    The object is held at rest at `theta_0` with `y = 0`. Per episode, drawn from
+    `self.np_random`: `mu_tors ~ U[0.5e-3, 1.0e-3]`, `theta_0 ~ U[15, 45] deg` and
+    `theta_goal ~ U[-30 deg, min(15 deg, theta_0 - 15 deg)]`; the other parameters are Table 3.1
+    unless `randomize` gives ranges. `reset(options={...})` pins any of `theta_0`, `theta_goal`,
+    `mass`, `l_center`, `inertia`, `gravity`, `mu`, `mu_tors`, `gamma` (rad / SI). The reset
+    `info` holds `known_params` (mass, l_center, inertia, gravity, mu, gamma), `theta_0`,
+    `theta_goal`, `reference` (lambda0, move_time, accel_fraction, tracking), `control_period`,
+    `substeps`, `force_limit`, `normalized_action`, `model`, and `privileged` = {"mu_tors"} (for
+    oracles and analysis only; the only place the true coefficient appears).
+
+    ## Episode End
+    Termination: the object is lost (`|y| > lost_slip`, default 5 mm), or the overshoot past
+    the goal exceeds `overshoot_limit` (default 5 deg). Truncation: only by the `TimeLimit` of the
+    registration, `max_episode_steps = 600` (6 s at the default 10 ms period; the default
+    reference settles within about 3.5 s). Every step's info has `tracking_error` (rad, signed
+    `theta - theta_ref`), `slip` (y, m), `force` (N, applied this step), `overshoot` (largest so
+    far, rad) and `is_success`: whether the episode would count as a success if it ended now,
+    i.e. `|theta - theta_goal| <= 1 deg`, overshoot `<= 1 deg`, `|y| <= 0.5 mm` and not lost
+    (tolerances `success_angle_tol`, `success_overshoot_tol`, `success_slip_tol`).
+
+    ## Arguments
+    `gymnasium.make("PivotEnv-v0", **kwargs)`; angles in rad.
+
+    | Parameter               | Type        | Default     | Description                                    |
+    |-------------------------|-------------|-------------|------------------------------------------------|
+    | `render_mode`           | str, None   | None        | "rgb_array" or "human" (matplotlib)            |
+    | `params`                | PlantParams | Table 3.1   | base object/contact parameters                 |
+    | `model`                 | str         | "combined"  | plant: "combined" or "rotational"              |
+    | `control_period`        | float       | 0.01        | s per action                                   |
+    | `substeps`              | int         | 5           | plant steps per action                         |
+    | `force_limit`           | float       | 50.0        | gripper maximum normal force, N                |
+    | `normalized_action`     | bool        | True        | action in [-1, 1] (else in N)                  |
+    | `lambda0`               | float       | 2.5         | reference filter bandwidth, rad/s              |
+    | `move_time`             | float       | 2.0         | duration of the trapezoidal input, s           |
+    | `accel_fraction`        | float       | 0.25        | share of move_time accelerating                |
+    | `tracking`              | bool        | True        | False: reference = goal (eq. 4.18 mode)        |
+    | `randomize`             | dict        | see above   | name -> (low, high), value, or None            |
+    | `min_move`              | float       | 15 deg      | drawn goals lie this far below the start       |
+    | `reward_weights`        | dict        | see Rewards | track, track_scale, overshoot, slip, termination |
+    | `lost_slip`             | float       | 5e-3        | `|y|` beyond which the object is lost, m       |
+    | `overshoot_limit`       | float       | 5 deg       | overshoot that ends the episode                |
+    | `success_angle_tol`     | float       | 1 deg       | success: final angle error                     |
+    | `success_overshoot_tol` | float       | 1 deg       | success: largest overshoot                     |
+    | `success_slip_tol`      | float       | 5e-4        | success: final `|y|`, m                        |
+
+    ## Version History
+    * v0: initial version.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 100}
+
+    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}"
+            )
+        self.config = make_config("PivotEnv", kwargs)
+        self.render_mode = render_mode
+        self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.config.control_period}
+        self.action_space = action_space(self.config)
+        self.observation_space = observation_space(self.config)
+        self._batch = TaskBatch(self.config, 1)
+        self._actions = np.zeros(1)
+        self._idx = np.zeros(1, dtype=np.int64)
+        self._needs_reset = True
+        self._renderer = None
+
+    # ---- Gymnasium API ----------------------------------------------------------------------
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        batch = self._batch
+        batch.reset(self.np_random, self._idx, options)
+        self._needs_reset = False
+        info = scalar_info(batch.episode_info(self._idx))
+        if self.render_mode == "human":
+            self.render()
+        return batch.obs[0].copy(), info
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._needs_reset:
+            raise gym.error.ResetNeeded("PivotEnv: call reset() before step()")
+        if type(action) is not np.ndarray or action.shape != _ACTION_SHAPE:
+            action = np.asarray(action)
+            if action.shape != _ACTION_SHAPE:
+                raise ValueError(f"PivotEnv: action must have shape (1,), got shape {action.shape}")
+        self._actions[0] = action[0]
+        batch = self._batch
+        batch.step(self._actions)
+        out = batch.out[0].tolist()
+        info = {
+            "tracking_error": out[O_TRACK_ERR],
+            "slip": out[O_SLIP],
+            "force": out[O_FORCE],
+            "overshoot": out[O_OVERSHOOT],
+            "is_success": out[O_SUCCESS] != 0.0,
+        }
+        if self.render_mode == "human":
+            self.render()
+        return batch.obs[0].copy(), out[0], out[O_TERMINATED] != 0.0, False, info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn(
+                "PivotEnv.render() called without a render_mode; pass render_mode='rgb_array' or 'human'"
+            )
+            return None
+        if self._renderer is None:
+            from pivot_gym.render import PivotRenderer
+
+            self._renderer = PivotRenderer(self.render_mode)
+        return self._renderer.draw(self.snapshot())
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # ---- inspection (tests, analysis, rendering) --------------------------------------------
+    @property
+    def plant_state(self) -> np.ndarray:
+        """Full-precision plant state [theta, y, omega, v_y] (SI), a copy."""
+        return self._batch.state[0].copy()
+
+    @property
+    def plant_params(self) -> PlantParams:
+        """The episode's true parameters (includes mu_tors: privileged)."""
+        row = self._batch.params[0].tolist()
+        return self.config.params.replace(**dict(zip(PARAM_VECTOR_FIELDS, row, strict=True)))
+
+    @property
+    def reference(self) -> Reference:
+        """The episode's reference trajectory theta_m(t)."""
+        ep = self._batch.episode[0]
+        return self.config.reference(float(ep[E_THETA0]), float(ep[E_GOAL]))
+
+    def snapshot(self) -> dict[str, float]:
+        """What the renderer draws: the current pose, reference, goal and force (SI)."""
+        return self._batch.snapshot(0)

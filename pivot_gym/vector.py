@@ -1,0 +1,209 @@
+"""PivotVectorEnv: N PivotEnv-v0 episodes stepped in one batched call of the same kernels.
+
+``gymnasium.make_vec("PivotEnv-v0", num_envs=N, vectorization_mode="vector_entry_point")``
+returns it. Each env has its own parameters (drawn per episode, as in PivotEnv); the physics is
+the one :func:`pivot_gym.plant.advance` call over all N, the task logic is
+:class:`pivot_gym.task.TaskBatch` (shared with the scalar env). It behaves like
+``SyncVectorEnv`` over PivotEnv-v0 with next-step autoreset: after a sub-env terminates or is
+truncated, the next ``step`` ignores its action, resets it and returns its first observation
+with reward 0, ``terminated = truncated = False``, and its reset info (masked by ``_key``).
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from pivot_gym.env import action_space, make_config, observation_space
+from pivot_gym.registration import DEFAULT_MAX_EPISODE_STEPS
+from pivot_gym.task import (
+    E_STEPS,
+    O_FORCE,
+    O_OVERSHOOT,
+    O_REWARD,
+    O_SLIP,
+    O_SUCCESS,
+    O_TERMINATED,
+    O_TRACK_ERR,
+    TaskBatch,
+)
+
+__all__ = ["PivotVectorEnv"]
+
+_STEP_INFO = (
+    ("tracking_error", O_TRACK_ERR),
+    ("slip", O_SLIP),
+    ("force", O_FORCE),
+    ("overshoot", O_OVERSHOOT),
+)
+
+
+def _scatter(info: dict[str, Any], idx: np.ndarray, n: int, into: dict[str, Any]) -> None:
+    """Write per-env values (arrays of len(idx)) into Gymnasium's vector-info layout."""
+    mask = np.zeros(n, dtype=np.bool_)
+    mask[idx] = True
+    for key, value in info.items():
+        if isinstance(value, dict):
+            sub = into.get(key, {})
+            _scatter(value, idx, n, sub)
+            into[key] = sub
+        else:
+            arr = np.full(n, None, dtype=object) if value.dtype == object else np.zeros(n, dtype=value.dtype)
+            arr[idx] = value
+            into[key] = arr
+        into[f"_{key}"] = mask.copy()
+
+
+class PivotVectorEnv(VectorEnv):
+    """Native vector version of PivotEnv-v0 (see :class:`pivot_gym.env.PivotEnv` for the task).
+
+    Arguments: ``num_envs``; ``max_episode_steps`` (truncation, default 600 as in the
+    registration; ``None`` never truncates); ``render_mode`` (``"rgb_array"``: ``render()`` returns
+    one frame per env, slow for large N); every keyword argument of PivotEnv.
+
+    ``reset(options=...)`` pins quantities like PivotEnv, each value a scalar (all envs) or an
+    array of shape (num_envs,); ``options["reset_mask"]`` (bool, (num_envs,)) resets only those
+    envs. Infos are dicts of arrays with ``_key`` masks (Gymnasium's vector convention).
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": ["rgb_array"],
+        "render_fps": 100,
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int | None = DEFAULT_MAX_EPISODE_STEPS,
+        render_mode: str | None = None,
+        **kwargs: Any,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}"
+            )
+        if max_episode_steps is not None and (
+            not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1
+        ):
+            raise ValueError(
+                f"max_episode_steps must be a positive integer or None, got {max_episode_steps!r}"
+            )
+        self.config = make_config("PivotVectorEnv", kwargs)
+        self._batch = TaskBatch(self.config, num_envs)
+        self.num_envs = self._batch.n
+        self.max_episode_steps = max_episode_steps
+        self.render_mode = render_mode
+        self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.config.control_period}
+        self.single_action_space = action_space(self.config)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.single_observation_space = observation_space(self.config)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self._all = np.arange(self.num_envs, dtype=np.int64)
+        self._actions = np.zeros(self.num_envs)
+        self._prev_done = np.zeros(self.num_envs, dtype=np.bool_)
+        self._needs_reset = True
+        self._renderer = None
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if mask is None:
+            idx = self._all
+        else:
+            mask = np.asarray(mask)
+            if mask.dtype != np.bool_ or mask.shape != (self.num_envs,):
+                raise ValueError(
+                    f"reset option 'reset_mask' must be a bool array of shape ({self.num_envs},), "
+                    f"got {mask.dtype} {mask.shape}"
+                )
+            if self._needs_reset and not mask.all():
+                raise ValueError("the first reset must reset every env (reset_mask all True)")
+            idx = np.flatnonzero(mask)
+        pinned = {k: self._masked_option(k, v, mask) for k, v in options.items()}
+        self._batch.reset(self.np_random, idx, pinned)
+        self._prev_done[idx] = False
+        self._needs_reset = False
+        info: dict[str, Any] = {}
+        _scatter(self._batch.episode_info(idx), idx, self.num_envs, info)
+        return self._batch.obs.copy(), info
+
+    def _masked_option(self, key: str, value: Any, mask: np.ndarray | None) -> Any:
+        """An option for the envs being reset: a full (num_envs,) array is cut down to the mask."""
+        arr = np.asarray(value)
+        if mask is not None and arr.ndim == 1 and arr.shape == (self.num_envs,):
+            return arr[mask]
+        if arr.ndim == 1 and arr.shape != (self.num_envs,):
+            raise ValueError(
+                f"reset option {key!r} must be a scalar or have shape ({self.num_envs},), got {arr.shape}"
+            )
+        return value
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        if self._needs_reset:
+            raise RuntimeError("PivotVectorEnv: call reset() before step()")
+        a = np.asarray(actions)
+        n = self.num_envs
+        if a.shape != (n, 1):
+            raise ValueError(f"PivotVectorEnv: actions must have shape ({n}, 1), got shape {a.shape}")
+        self._actions[:] = a[:, 0]
+        batch = self._batch
+        batch.step(self._actions)
+        out = batch.out
+        reward = out[:, O_REWARD].copy()
+        terminated = out[:, O_TERMINATED] != 0.0
+        if self.max_episode_steps is None:
+            truncated = np.zeros(n, dtype=np.bool_)
+        else:
+            truncated = batch.episode[:, E_STEPS] >= self.max_episode_steps
+        stepped = ~self._prev_done
+        info: dict[str, Any] = {}
+        for key, col in _STEP_INFO:
+            info[key] = out[:, col].copy()
+            info[f"_{key}"] = stepped.copy()
+        info["is_success"] = out[:, O_SUCCESS] != 0.0
+        info["_is_success"] = stepped.copy()
+        if self._prev_done.any():
+            idx = np.flatnonzero(self._prev_done)
+            batch.reset(self.np_random, idx, None)
+            reward[idx] = 0.0
+            terminated[idx] = False
+            truncated[idx] = False
+            for key, _ in _STEP_INFO:
+                info[key][idx] = 0.0
+            info["is_success"][idx] = False
+            _scatter(batch.episode_info(idx), idx, n, info)
+        self._prev_done = terminated | truncated
+        return batch.obs.copy(), reward, terminated, truncated, info
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            from pivot_gym.render import PivotRenderer
+
+            self._renderer = PivotRenderer(self.render_mode)
+        return tuple(self._renderer.draw(self._batch.snapshot(i)) for i in range(self.num_envs))
+
+    def close_extras(self, **kwargs: Any) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    @property
+    def plant_state(self) -> np.ndarray:
+        """Full-precision plant states (num_envs, 4) [theta, y, omega, v_y], a copy."""
+        return self._batch.state.copy()
+
+    @property
+    def plant_params(self) -> np.ndarray:
+        """The episodes' true parameters (num_envs, 7) in PARAM_VECTOR_FIELDS order, a copy."""
+        return self._batch.params.copy()

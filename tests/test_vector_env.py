@@ -1,0 +1,241 @@
+"""PivotVectorEnv: make_vec modes, equality with scalar envs, autoreset, bad inputs."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+
+import pivot_gym  # noqa: F401  (registers PivotEnv-v0)
+from pivot_gym import THESIS_TABLE_3_1, plant
+from pivot_gym.spaces import OBS_INDEX
+from pivot_gym.vector import PivotVectorEnv
+
+DEG = math.pi / 180.0
+ENV_ID = "PivotEnv-v0"
+
+
+def info_structure(info: dict) -> dict:
+    return {k: info_structure(v) if isinstance(v, dict) else v.dtype for k, v in info.items()}
+
+
+@pytest.mark.parametrize("mode", ["sync", "async", "vector_entry_point"])
+def test_make_vec_all_modes(mode: str) -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        envs = gym.make_vec(ENV_ID, num_envs=3, vectorization_mode=mode)
+    try:
+        assert envs.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+        assert envs.action_space.shape == (3, 1) and envs.observation_space.shape == (3, 10)
+        obs, info = envs.reset(seed=0)
+        assert obs.shape == (3, 10) and obs.dtype == np.float32 and info["_known_params"].all()
+        obs, reward, term, trunc, info = envs.step(envs.action_space.sample())
+        assert obs in envs.observation_space
+        assert reward.shape == (3,) and term.dtype == np.bool_ and trunc.dtype == np.bool_
+        assert info["_is_success"].all()
+    finally:
+        envs.close()
+    if mode == "vector_entry_point":
+        assert isinstance(envs.unwrapped, PivotVectorEnv) and envs.max_episode_steps == 600
+
+
+def test_default_make_vec_uses_native_env() -> None:
+    envs = gym.make_vec(ENV_ID, num_envs=2, force_limit=40.0)
+    assert isinstance(envs, PivotVectorEnv)
+    assert envs.single_action_space == gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    assert envs.single_observation_space.high[OBS_INDEX["last_force"]] == 40.0
+
+
+def test_info_layout_matches_sync_vector_env() -> None:
+    sync = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="sync")
+    native = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="vector_entry_point")
+    _, i_sync = sync.reset(seed=0)
+    _, i_native = native.reset(seed=0)
+    assert info_structure(i_sync) == info_structure(i_native)
+    a = np.zeros((2, 1), dtype=np.float32)
+    assert info_structure(sync.step(a)[4]) == info_structure(native.step(a)[4])
+
+
+def test_vector_equals_scalar_envs_with_same_parameters() -> None:
+    n = 8
+    rng = np.random.default_rng(0)
+    pins = {
+        "mu_tors": rng.uniform(0.5e-3, 1e-3, n),
+        "mass": rng.uniform(0.04, 0.06, n),
+        "theta_0": rng.uniform(20, 40, n) * DEG,
+        "theta_goal": rng.uniform(-85, -80, n) * DEG,
+    }
+    kwargs = {"overshoot_limit": 0.5}  # long episodes with every env moving, none terminating
+    venv = PivotVectorEnv(num_envs=n, **kwargs)
+    vobs, vinfo = venv.reset(seed=1, options=pins)
+    envs = [gym.make(ENV_ID, **kwargs) for _ in range(n)]
+    sobs = [
+        env.reset(seed=100 + i, options={k: v[i] for k, v in pins.items()})[0] for i, env in enumerate(envs)
+    ]
+    np.testing.assert_array_equal(vobs, np.stack(sobs))
+    np.testing.assert_array_equal(vinfo["privileged"]["mu_tors"], pins["mu_tors"])
+    actions = rng.uniform(-0.4, -0.1, (150, n, 1))
+    moving = 0
+    for a in actions:
+        vobs, vrew, vterm, vtrunc, vinfo = venv.step(a)
+        steps = [env.step(a[i]) for i, env in enumerate(envs)]
+        np.testing.assert_allclose(vobs, np.stack([s[0] for s in steps]), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(vrew, [s[1] for s in steps], rtol=1e-12, atol=1e-12)
+        assert list(vterm) == [s[2] for s in steps] and not vtrunc.any()
+        for key in ("tracking_error", "slip", "force", "overshoot"):
+            np.testing.assert_allclose(vinfo[key], [s[4][key] for s in steps], rtol=1e-12, atol=1e-15)
+        assert list(vinfo["is_success"]) == [s[4]["is_success"] for s in steps]
+        np.testing.assert_allclose(
+            venv.plant_state, np.stack([e.unwrapped.plant_state for e in envs]), rtol=1e-12, atol=1e-15
+        )
+        moving += np.count_nonzero(venv.plant_state[:, 2])
+    assert moving > 0.1 * actions.size  # the comparison covers sliding, not only sticking
+
+
+def test_single_env_vector_equals_scalar_env_including_autoreset() -> None:
+    """N = 1 draws from the same seeded generator as PivotEnv: identical, resets included."""
+    venv = PivotVectorEnv(num_envs=1, max_episode_steps=600)
+    env = gym.make(ENV_ID)
+    vobs, _ = venv.reset(seed=5)
+    obs, _ = env.reset(seed=5)
+    actions = np.random.default_rng(2).uniform(-1, 1, (900, 1, 1)).astype(np.float32)
+    resets = 0
+    done = False
+    for a in actions:
+        vobs, vrew, vterm, vtrunc, _ = venv.step(a)
+        if done:  # next-step autoreset: the vector env resets now, the scalar env is reset by hand
+            obs, _ = env.reset()
+            assert vrew[0] == 0.0 and not vterm[0] and not vtrunc[0]
+            resets += 1
+            done = False
+        else:
+            obs, rew, term, trunc, _ = env.step(a[0])
+            assert (vrew[0], vterm[0], vtrunc[0]) == (rew, term, trunc)
+            done = term or trunc
+        assert np.array_equal(vobs[0], obs)
+    assert resets >= 1
+
+
+def test_autoreset_next_step_semantics() -> None:
+    venv = PivotVectorEnv(num_envs=3, normalized_action=False)
+    venv.reset(seed=0)
+    drop = np.array([[0.0], [50.0], [50.0]])  # env 0 loses the object
+    for _ in range(50):
+        obs, reward, term, trunc, info = venv.step(drop)
+        if term[0]:
+            break
+    assert term[0] and not term[1:].any()
+    obs, reward, term, trunc, info = venv.step(drop)
+    assert reward[0] == 0.0 and not term[0] and not trunc[0]
+    assert obs[0, OBS_INDEX["time"]] == 0.0 and obs[0, OBS_INDEX["slip_y"]] == 0.0
+    assert list(info["_known_params"]) == [True, False, False]
+    assert list(info["_tracking_error"]) == [False, True, True]
+    assert info["theta_0"][0] == venv.plant_state[0, 0]
+    assert obs[1, OBS_INDEX["time"]] == pytest.approx(0.01 * (venv._batch.episode[1, 3]))
+
+
+def test_truncation_at_max_episode_steps() -> None:
+    venv = PivotVectorEnv(num_envs=2, max_episode_steps=5, normalized_action=False)
+    venv.reset(seed=0)
+    hold = np.full((2, 1), 50.0)
+    truncs = [venv.step(hold)[3].copy() for _ in range(6)]
+    assert [t.all() for t in truncs] == [False] * 4 + [True, False]
+    never = PivotVectorEnv(num_envs=2, max_episode_steps=None, normalized_action=False)
+    never.reset(seed=0)
+    assert not any(never.step(hold)[3].any() for _ in range(700))
+
+
+def test_constant_15N_reproduced_per_env() -> None:
+    venv = PivotVectorEnv(num_envs=4, normalized_action=False)
+    venv.reset(seed=0, options={"mu_tors": 0.643e-3, "theta_0": 27 * DEG, "theta_goal": -89 * DEG})
+    expected = np.array([27 * DEG, 0.0, 0.0, 0.0])
+    for _ in range(150):
+        venv.step(np.full((4, 1), 15.0))
+        expected = plant.step(THESIS_TABLE_3_1, expected, 15.0, 0.002, substeps=5).state
+    np.testing.assert_allclose(venv.plant_state, np.tile(expected, (4, 1)), rtol=1e-12, atol=1e-15)
+    assert math.degrees(expected[0]) == pytest.approx(-84.09, abs=0.01)
+
+
+def test_per_env_randomization_and_determinism() -> None:
+    a, b = PivotVectorEnv(num_envs=16), PivotVectorEnv(num_envs=16)
+    _, ia = a.reset(seed=3)
+    _, ib = b.reset(seed=3)
+    mu = ia["privileged"]["mu_tors"]
+    assert np.array_equal(mu, ib["privileged"]["mu_tors"])
+    assert len(set(mu.tolist())) == 16 and np.all((mu >= 0.5e-3) & (mu <= 1e-3))
+    assert np.array_equal(a.plant_params[:, 5], mu)
+    actions = np.random.default_rng(0).uniform(-1, 1, (100, 16, 1))
+    for act in actions:
+        ra, rb = a.step(act), b.step(act)
+        for x, y in zip(ra[:4], rb[:4], strict=True):
+            assert np.array_equal(x, y)
+
+
+def test_partial_reset_with_mask() -> None:
+    venv = PivotVectorEnv(num_envs=3)
+    venv.reset(seed=0)
+    for _ in range(10):
+        venv.step(np.zeros((3, 1), dtype=np.float32))
+    before = venv.plant_state
+    mask = np.array([False, True, False])
+    obs, info = venv.reset(options={"reset_mask": mask, "theta_0": np.array([0.0, 0.6, 0.0])})
+    assert list(info["_theta_0"]) == [False, True, False] and info["theta_0"][1] == 0.6
+    assert np.array_equal(venv.plant_state[[0, 2]], before[[0, 2]])
+    assert obs[1, OBS_INDEX["time"]] == 0.0 and obs[0, OBS_INDEX["time"]] > 0.0
+
+
+@pytest.mark.parametrize(
+    ("actions", "match"),
+    [
+        (np.zeros(3), "shape"),
+        (np.zeros((3, 2)), "shape"),
+        (np.array([[0.0], [np.nan], [0.0]]), r"env 1.*not finite"),
+    ],
+)
+def test_bad_actions_raise(actions: np.ndarray, match: str) -> None:
+    venv = PivotVectorEnv(num_envs=3)
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match=match):
+        venv.step(actions)
+
+
+@pytest.mark.parametrize(
+    ("options", "match"),
+    [
+        ({"mu_tor": 1e-3}, "mu_tor"),
+        ({"mu_tors": np.array([1e-3, -1e-3, 1e-3])}, "mu_tors must be >= 0"),
+        ({"mu_tors": np.ones(2)}, "shape"),
+        ({"reset_mask": np.ones(2, dtype=bool)}, "reset_mask"),
+        ({"reset_mask": np.array([1, 0, 1])}, "reset_mask"),
+    ],
+)
+def test_bad_reset_options_raise(options: dict, match: str) -> None:
+    venv = PivotVectorEnv(num_envs=3)
+    with pytest.raises(ValueError, match=match):
+        venv.reset(seed=0, options=options)
+
+
+def test_bad_constructor_arguments_raise() -> None:
+    with pytest.raises(ValueError, match="num_envs"):
+        PivotVectorEnv(num_envs=0)
+    with pytest.raises(ValueError, match="max_episode_steps"):
+        PivotVectorEnv(num_envs=2, max_episode_steps=0)
+    with pytest.raises(ValueError, match=r"randomize\['mu_tors'\].*low > high"):
+        PivotVectorEnv(num_envs=2, randomize={"mu_tors": (2e-3, 1e-3)})
+    with pytest.raises(TypeError, match=r"PivotVectorEnv.*colour"):
+        PivotVectorEnv(num_envs=2, colour="red")
+    with pytest.raises(RuntimeError, match="reset"):
+        PivotVectorEnv(num_envs=2).step(np.zeros((2, 1)))
+
+
+def test_render_rgb_array_per_env() -> None:
+    pytest.importorskip("matplotlib")
+    venv = PivotVectorEnv(num_envs=2, render_mode="rgb_array")
+    venv.reset(seed=0)
+    frames = venv.render()
+    assert len(frames) == 2 and frames[0].shape == (400, 400, 3)
+    venv.close()
