@@ -1,0 +1,52 @@
+"""Constant grasping force: the open-loop reference row (thesis section 3.2.1)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["STATE_FIELDS", "ConstantForceController", "ConstantForceParams"]
+
+STATE_FIELDS = ("limit_hits",)
+
+
+@dataclass(frozen=True)
+class ConstantForceParams:
+    """force [N], held whatever the state; force_limit [N] (the gripper's)."""
+
+    force: float
+    force_limit: float = 50.0
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.force) and self.force >= 0):
+            raise ValueError(f"force must be finite and >= 0 N, got {self.force!r}")
+        if not self.force_limit > 0:
+            raise ValueError(f"force_limit must be > 0 N, got {self.force_limit!r}")
+
+
+class ConstantForceController:
+    """f_n = force (clipped to the force limit), same interface as the feedback controllers."""
+
+    state_fields = STATE_FIELDS
+
+    def __init__(self, params: ConstantForceParams) -> None:
+        self.params = params
+
+    def initial_state(self, theta_0: np.ndarray) -> np.ndarray:
+        return np.zeros((np.atleast_1d(theta_0).shape[0], 1))
+
+    def update(
+        self,
+        state: np.ndarray,
+        t: np.ndarray | float,
+        theta: np.ndarray,
+        omega: np.ndarray,
+        theta_ref: np.ndarray,
+        omega_ref: np.ndarray,
+        alpha_ref: np.ndarray,
+        dt: float,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        p = self.params
+        force = np.full(np.shape(theta), min(p.force, p.force_limit))
+        return force, state + (p.force > p.force_limit)
