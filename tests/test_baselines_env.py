@@ -1,0 +1,131 @@
+"""Every baseline through stable-baselines3's evaluate_policy on PivotEnv-v0 and its vector envs."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+
+import pivot_gym  # noqa: F401  (registers PivotEnv-v0)
+from baselines.agents import AGENT_NAMES, make_agent
+from baselines.reproduce import RATES, SECTIONS, run_section
+
+# The thesis scenario with the plant's mu_tors fixed, so the oracle's coefficient stays true.
+THESIS_ENV = {"randomize": {"mu_tors": 0.643e-3, "theta_0": math.radians(27), "theta_goal": 0.0}}
+
+
+class GymVectorToSB3(VecEnv):
+    """Minimal SB3 VecEnv over a Gymnasium VectorEnv with partial resets (reset_mask)."""
+
+    def __init__(self, venv):
+        self.venv = venv
+        self._actions = None
+        super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
+
+    def reset(self):
+        obs, _ = self.venv.reset(seed=self._seeds[0])
+        self._seeds = [None] * self.num_envs
+        return obs
+
+    def step_async(self, actions):
+        self._actions = np.asarray(actions).reshape(self.num_envs, 1)
+
+    def step_wait(self):
+        obs, rew, term, trunc, _ = self.venv.step(self._actions)
+        done = term | trunc
+        infos = [{} for _ in range(self.num_envs)]
+        if done.any():
+            for i in np.flatnonzero(done):
+                infos[i]["terminal_observation"] = obs[i].copy()
+                infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
+            obs, _ = self.venv.reset(options={"reset_mask": done})
+        return obs, rew, done, infos
+
+    def close(self):
+        self.venv.close()
+
+    def get_attr(self, attr_name, indices=None):
+        return [getattr(self.venv, attr_name)] * self.num_envs
+
+    def set_attr(self, attr_name, value, indices=None):
+        raise NotImplementedError
+
+    def env_method(self, method_name, *args, indices=None, **kwargs):
+        raise NotImplementedError
+
+    def env_is_wrapped(self, wrapper_class, indices=None):
+        return [False] * self.num_envs
+
+
+def _agent(name, info):
+    kw = {}
+    if name == "adaptive-oracle":
+        kw["mu_tors"] = info["privileged"]["mu_tors"]
+    return make_agent(name, info, **kw)
+
+
+def _evaluate(agent, env, n_episodes):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # "not wrapped with a Monitor"
+        return evaluate_policy(agent, env, n_eval_episodes=n_episodes, return_episode_rewards=True)
+
+
+@pytest.mark.parametrize("name", AGENT_NAMES)
+def test_evaluate_policy_on_pivotenv(name):
+    env = gym.make("PivotEnv-v0")
+    _, info = env.reset(seed=1)
+    rewards, lengths = _evaluate(_agent(name, info), env, 2)
+    assert len(rewards) == 2 and all(np.isfinite(rewards)) and all(1 <= n <= 600 for n in lengths)
+
+
+@pytest.mark.parametrize("name", AGENT_NAMES)
+def test_evaluate_policy_on_dummy_vec_env(name):
+    venv = DummyVecEnv([lambda: gym.make("PivotEnv-v0", **THESIS_ENV) for _ in range(3)])
+    venv.seed(2)
+    venv.reset()
+    info = venv.reset_infos[0]
+    rewards, _lengths = _evaluate(_agent(name, info), venv, 4)
+    assert len(rewards) == 4 and all(np.isfinite(rewards))
+
+
+@pytest.mark.parametrize("name", AGENT_NAMES)
+def test_evaluate_policy_on_native_vector_env(name):
+    venv = gym.make_vec("PivotEnv-v0", num_envs=3, vectorization_mode="vector_entry_point", **THESIS_ENV)
+    sb3 = GymVectorToSB3(venv)
+    _, info = venv.reset(seed=3)
+    rewards, _lengths = _evaluate(_agent(name, info), sb3, 4)
+    assert len(rewards) == 4 and all(np.isfinite(rewards))
+
+
+def test_adaptive_agent_in_env_matches_closed_loop_simulation():
+    # PivotEnv with the 5.3.1 setting (plant 0.643e-3, controller estimate 0.85e-3) reproduces
+    # the env-rate simulation of baselines.reproduce step for step (float32 observations aside).
+    env = gym.make("PivotEnv-v0", **THESIS_ENV)
+    obs, info = env.reset(seed=0)
+    sec = next(s for s in SECTIONS if s.key == "5.3.1")
+    run = run_section(sec, "combined", RATES["env"])
+    agent = make_agent("adaptive", info, params=run.controller.params)
+    state, start = None, np.array([True])
+    for k in range(300):
+        action, state = agent.predict(obs, state, start)
+        start[:] = False
+        obs, _, terminated, _truncated, step_info = env.step(action)
+        assert not terminated
+        assert step_info["force"] == pytest.approx(run.traj.force[k, 0], abs=1e-3)
+    assert env.unwrapped.plant_state[0] == pytest.approx(run.traj.theta[300, 0], abs=1e-5)
+    assert env.unwrapped.plant_state[1] == pytest.approx(run.traj.y[300, 0], abs=1e-8)
+
+
+def test_adaptive_beats_constant_force_on_the_thesis_task():
+    env = gym.make("PivotEnv-v0", **THESIS_ENV)
+    _, info = env.reset(seed=0)
+    ad, _ = _evaluate(_agent("adaptive", info), env, 1)
+    const, _ = _evaluate(_agent("constant", info), env, 1)
+    assert ad[0] > const[0]
