@@ -1,0 +1,262 @@
+"""``pivot-gym benchmark``: every agent on the same seeded episodes under several mu_tors
+conditions; a Markdown table (printed and saved), CSV and JSON beside it, and PNG plots.
+
+Agents: the shipped PPO and SAC policies (``agents/pretrained/<algo>/``, or ``--policy
+NAME=RUN_DIR`` for your own), and the scripted baselines: adaptive (section 4.1), model-free
+(4.2), model-free without reference (4.18), constant force, and the privileged known-mu oracle.
+All run through :func:`agents.evaluate.rollout`, the one evaluation path.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.evaluate import CONDITIONS, Episode, rollout, summarize
+from pivot_gym.io import atomic_write, write_csv, write_json, write_text
+from pivot_gym.report import markdown_table
+
+__all__ = ["PRETRAINED_DIR", "agent_factories", "main", "run_benchmark"]
+
+PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
+BASELINES = ("adaptive", "model-free", "model-free-noref", "constant", "adaptive-oracle")
+DEFAULT_AGENTS = ("ppo", "sac", *BASELINES)
+
+METRICS = (
+    ("success", "success [%]"),
+    ("rms_error_deg", "RMS error [deg]"),
+    ("final_error_deg", "final error [deg]"),
+    ("max_overshoot_deg", "max overshoot [deg]"),
+    ("slip_mm", "slip [mm]"),
+    ("mean_force_N", "mean force [N]"),
+    ("peak_force_N", "peak force [N]"),
+    ("return", "return"),
+)
+
+
+def _baseline_factory(name: str):
+    from baselines.agents import make_agent
+
+    def factory(infos: Sequence[Mapping[str, Any]]) -> Any:
+        if name == "adaptive-oracle":
+            # Privileged: the oracle is handed each episode's true mu_tors.
+            mu = np.array([info["privileged"]["mu_tors"] for info in infos])
+            return make_agent(name, infos[0], mu_tors=mu)
+        return make_agent(name, infos[0])
+
+    return factory
+
+
+def _trained_factory(run_dir: Path):
+    from agents.artifacts import load_trained
+
+    agent = load_trained(run_dir)
+    return lambda infos: agent
+
+
+def agent_factories(names: Sequence[str], policies: Mapping[str, Path]) -> dict[str, Any]:
+    """name -> factory(reset_infos) -> agent. Learned agents come from ``policies[name]``."""
+    out = {}
+    for name in names:
+        if name in BASELINES:
+            out[name] = _baseline_factory(name)
+        elif name in policies:
+            out[name] = _trained_factory(Path(policies[name]))
+        else:
+            raise ValueError(f"unknown agent {name!r}: not a baseline {BASELINES} and no policy given for it")
+    return out
+
+
+def _cell(summary: Mapping[str, float], key: str) -> str:
+    mean, std = summary[f"{key}_mean"], summary[f"{key}_std"]
+    if key == "success":
+        return f"{100 * mean:.0f}"
+    digits = 1 if key in ("return", "mean_force_N", "peak_force_N") else 3
+    return f"{mean:.{digits}f} ± {std:.{digits}f}"
+
+
+def run_benchmark(
+    agents: Sequence[str] = DEFAULT_AGENTS,
+    conditions: Sequence[str] = tuple(CONDITIONS),
+    n_episodes: int = 20,
+    seed: int = 0,
+    out_dir: Path = Path("results/benchmark"),
+    policies: Mapping[str, Path] | None = None,
+    plots: bool = True,
+    env_kwargs: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Evaluate ``agents`` x ``conditions``; write benchmark.{md,csv,json}, episodes.csv, PNGs."""
+    unknown = [c for c in conditions if c not in CONDITIONS]
+    if unknown:
+        raise ValueError(f"unknown condition(s) {unknown}; choose from {list(CONDITIONS)}")
+    if n_episodes < 1:
+        raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
+    if policies is None:
+        policies = {a: PRETRAINED_DIR / a for a in ("ppo", "sac") if (PRETRAINED_DIR / a / "model.zip").exists()}
+    agents = [a for a in agents if a in BASELINES or a in policies] if policies is not None else list(agents)
+    factories = agent_factories(agents, policies)
+    start = time.perf_counter()
+    episodes: dict[tuple[str, str], list[Episode]] = {}
+    rows, episode_rows = [], []
+    for cond in conditions:
+        for name, factory in factories.items():
+            eps = rollout(factory, CONDITIONS[cond], n_episodes, seed=seed, env_kwargs=env_kwargs)
+            episodes[(name, cond)] = eps
+            summary = summarize(eps)
+            rows.append({"agent": name, "condition": cond, **summary})
+            for e in eps:
+                episode_rows.append(
+                    {
+                        "agent": name,
+                        "condition": cond,
+                        "episode": e.index,
+                        "seed": e.seed,
+                        "mu_tors": e.mu_tors,
+                        "theta_0_deg": math.degrees(e.theta_0),
+                        "theta_goal_deg": math.degrees(e.theta_goal),
+                        **e.metrics,
+                    }
+                )
+    elapsed = time.perf_counter() - start
+    table_rows = [
+        {"condition": r["condition"], "agent": r["agent"], **{label: _cell(r, key) for key, label in METRICS}}
+        for r in rows
+    ]
+    header = (
+        f"Benchmark: {n_episodes} episodes per condition, seed {seed}, PivotEnv-v0 at its control period; "
+        "mean ± std over episodes.\n\n"
+        + "\n".join(f"- `{c}`: {CONDITIONS[c].description}" for c in conditions)
+        + "\n\n"
+    )
+    markdown = header + markdown_table(table_rows, ["condition", "agent", *[lab for _, lab in METRICS]]) + "\n"
+    out_dir = Path(out_dir)
+    write_text(out_dir / "benchmark.md", markdown)
+    write_csv(out_dir / "benchmark.csv", rows)
+    write_csv(out_dir / "episodes.csv", episode_rows)
+    write_json(
+        out_dir / "benchmark.json",
+        {
+            "n_episodes": n_episodes,
+            "seed": seed,
+            "conditions": {c: CONDITIONS[c].description for c in conditions},
+            "agents": list(factories),
+            "policies": {k: str(v) for k, v in policies.items()},
+            "summary": rows,
+        },
+    )
+    if plots:
+        _plot(episodes, list(factories), list(conditions), out_dir)
+    return {"rows": rows, "markdown": markdown, "episodes": episodes, "elapsed_s": elapsed}
+
+
+def _plot(episodes: dict, agents: list[str], conditions: list[str], out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    def save(fig, name: str) -> None:
+        atomic_write(out / name, lambda tmp: fig.savefig(tmp, dpi=100, format="png"))
+        plt.close(fig)
+
+    for cond, label in (("nominal", "nominal"), ("low", "hard")):
+        if cond not in conditions:
+            continue
+        fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
+        ref_drawn = False
+        for name in agents:
+            e = episodes[(name, cond)][0]
+            s = e.series
+            if not ref_drawn:
+                a1.plot(s["t"], np.degrees(s["theta_ref"]), "k--", lw=1, label="reference")
+                a1.axhline(math.degrees(e.theta_goal), color="k", lw=0.6, ls=":")
+                ref_drawn = True
+            a1.plot(s["t"], np.degrees(s["theta"]), lw=1.2, label=name)
+            a2.plot(s["t"][1:], s["force"], lw=1.0, label=name)
+        a1.set_ylabel("theta [deg]")
+        a2.set_ylabel("normal force [N]")
+        a2.set_xlabel("t [s]")
+        for a in (a1, a2):
+            a.grid(True, alpha=0.3)
+        a1.legend(fontsize=7, ncol=3)
+        e0 = episodes[(agents[0], cond)][0]
+        a1.set_title(
+            f"{label} episode ({cond}): mu_tors = {e0.mu_tors:.3e}, "
+            f"{math.degrees(e0.theta_0):.1f} -> {math.degrees(e0.theta_goal):.1f} deg",
+            fontsize=9,
+        )
+        fig.tight_layout()
+        save(fig, f"trajectories_{label}.png")
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    for name in agents:
+        mus, vals = [], {"success": [], "rms_error_deg": [], "slip_mm": []}
+        for cond in conditions:
+            for e in episodes[(name, cond)]:
+                mus.append(e.mu_tors)
+                for k in vals:
+                    vals[k].append(e.metrics[k])
+        mus_arr = np.array(mus)
+        order = np.argsort(mus_arr)
+        bins = np.quantile(mus_arr, np.linspace(0, 1, 8))
+        idx = np.clip(np.searchsorted(bins, mus_arr[order], side="right") - 1, 0, len(bins) - 2)
+        centers = [mus_arr[order][idx == b].mean() for b in range(len(bins) - 1) if np.any(idx == b)]
+        for ax, key in zip(axes, vals, strict=True):
+            v = np.array(vals[key])[order]
+            means = [v[idx == b].mean() for b in range(len(bins) - 1) if np.any(idx == b)]
+            ax.plot(np.array(centers) * 1e3, means, "o-", ms=3, lw=1, label=name)
+    for ax, title in zip(axes, ("success rate", "RMS tracking error [deg]", "slip [mm]"), strict=True):
+        ax.set_xlabel("mu_tors [1e-3 m N^-0.3]")
+        ax.set_title(title, fontsize=9)
+        ax.grid(True, alpha=0.3)
+        ax.axvspan(0.5, 1.0, color="0.9", zorder=0)
+    axes[1].set_yscale("log")
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    save(fig, "metrics_vs_mu_tors.png")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="pivot-gym benchmark", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--episodes", type=int, default=20, help="episodes per condition")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("results/benchmark"))
+    parser.add_argument("--agents", nargs="+", default=list(DEFAULT_AGENTS))
+    parser.add_argument("--conditions", nargs="+", default=list(CONDITIONS), choices=list(CONDITIONS))
+    parser.add_argument(
+        "--policy",
+        action="append",
+        default=[],
+        metavar="NAME=RUN_DIR",
+        help="a trained run to include (repeatable); e.g. --policy myppo=runs/ppo_seed0",
+    )
+    parser.add_argument("--no-plots", action="store_true")
+    args = parser.parse_args(argv)
+    policies = {a: PRETRAINED_DIR / a for a in ("ppo", "sac") if (PRETRAINED_DIR / a / "model.zip").exists()}
+    agents = list(args.agents)
+    for spec in args.policy:
+        name, sep, path = spec.partition("=")
+        if not sep or not name or not path:
+            parser.error(f"--policy expects NAME=RUN_DIR, got {spec!r}")
+        policies[name] = Path(path)
+        if name not in agents:
+            agents.append(name)
+    missing = [a for a in agents if a not in BASELINES and a not in policies]
+    if missing:
+        print(f"note: no policy found for {missing} (looked in {PRETRAINED_DIR}); skipping them")
+        agents = [a for a in agents if a not in missing]
+    res = run_benchmark(agents, args.conditions, args.episodes, args.seed, args.out, policies, not args.no_plots)
+    print(res["markdown"])
+    print(
+        f"wrote {args.out}/ (benchmark.md, .csv, .json, episodes.csv{', plots' if not args.no_plots else ''}) "
+        f"in {res['elapsed_s']:.1f} s"
+    )
+    return 0
