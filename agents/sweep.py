@@ -1,0 +1,246 @@
+"""``pivot-gym sweep``: a training + evaluation grid run as Ray tasks.
+
+A sweep file (``configs/sweeps/<name>.yaml``) names a grid -- algorithm, seeds, mu_tors
+randomization range, control period and any training hyperparameter -- whose Cartesian
+product becomes one Ray task per trial. Each trial trains with :func:`agents.train.train` and
+evaluates with :func:`agents.evaluate.rollout` into its own directory
+``<out>/trials/<trial id>/``; ``metrics.json`` is written atomically *last*, so it marks a
+finished trial. Rerunning an interrupted sweep skips every trial that has it: nothing done is
+lost or redone. ``--address auto`` or ``HOST:PORT`` joins an existing Ray cluster; without it a
+local Ray instance is started on this machine. Each task pins torch (and BLAS) to its CPU
+share so N trials on N cores do not oversubscribe. Ray is the optional ``ray`` extra.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from pivot_gym.io import write_json
+
+__all__ = ["SweepSpec", "expand_grid", "load_sweep", "main", "run_sweep", "run_trial"]
+
+GRID_KEYS = {"algo", "seed", "mu_tors_range", "control_period", "hyperparams"}
+TOP_KEYS = {"name", "out", "grid", "trial", "resources"}
+TRIAL_KEYS = {"timesteps", "eval_episodes", "eval_conditions", "eval_seed", "config_dir", "episode_seconds"}
+THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS")
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepSpec:
+    name: str
+    out: Path
+    grid: dict[str, list[Any]]
+    trial: dict[str, Any]
+    cpus_per_trial: float = 1.0
+
+
+def _fail(path: Path, msg: str) -> None:
+    raise ValueError(f"{path}: {msg}")
+
+
+def load_sweep(path: str | Path) -> SweepSpec:
+    """Read a sweep file strictly: unknown keys raise, naming the key and the file."""
+    path = Path(path)
+    data = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+    if not isinstance(data, dict):
+        _fail(path, "must be a mapping")
+    for key in data:
+        if key not in TOP_KEYS:
+            _fail(path, f"unknown key {key!r} (allowed: {sorted(TOP_KEYS)})")
+    grid = data.get("grid") or {}
+    for key in grid:
+        if key not in GRID_KEYS:
+            _fail(path, f"unknown grid key {key!r} (allowed: {sorted(GRID_KEYS)})")
+    trial = data.get("trial") or {}
+    for key in trial:
+        if key not in TRIAL_KEYS:
+            _fail(path, f"unknown trial key {key!r} (allowed: {sorted(TRIAL_KEYS)})")
+    resources = data.get("resources") or {}
+    for key in resources:
+        if key != "cpus_per_trial":
+            _fail(path, f"unknown resources key {key!r} (allowed: ['cpus_per_trial'])")
+    norm: dict[str, list[Any]] = {}
+    for key in ("algo", "seed", "mu_tors_range", "control_period"):
+        values = grid.get(key)
+        if values is None:
+            continue
+        norm[key] = list(values) if isinstance(values, list) else [values]
+    if "algo" not in norm:
+        _fail(path, "grid.algo is required")
+    for algo in norm["algo"]:
+        if algo not in ("ppo", "sac"):
+            _fail(path, f"grid.algo: unknown algorithm {algo!r}")
+    for rng in norm.get("mu_tors_range", []):
+        if not (isinstance(rng, list) and len(rng) == 2 and 0 <= float(rng[0]) <= float(rng[1])):
+            _fail(path, f"grid.mu_tors_range: each entry must be [low, high] with 0 <= low <= high, got {rng!r}")
+    hyper = grid.get("hyperparams") or {}
+    for key, values in hyper.items():
+        norm[f"hp.{key}"] = list(values) if isinstance(values, list) else [values]
+    name = str(data.get("name", path.stem))
+    out = Path(data.get("out", f"results/sweeps/{name}"))
+    return SweepSpec(name, out, norm, dict(trial), float(resources.get("cpus_per_trial", 1.0)))
+
+
+def expand_grid(spec: SweepSpec) -> list[dict[str, Any]]:
+    """The Cartesian product of the grid, one dict per trial, each with a stable ``trial_id``."""
+    keys = sorted(spec.grid)
+    trials = []
+    for values in itertools.product(*(spec.grid[k] for k in keys)):
+        params = dict(zip(keys, values, strict=True))
+        blob = json.dumps({"params": params, "trial": spec.trial}, sort_keys=True, default=str)
+        digest = hashlib.sha1(blob.encode()).hexdigest()[:10]
+        label = "_".join(f"{k.split('.')[-1]}={v}" for k, v in params.items() if k in ("algo", "seed"))
+        trials.append({**params, "trial_id": f"{label}_{digest}"})
+    return trials
+
+
+def cell_of(params: dict[str, Any]) -> dict[str, Any]:
+    """A trial's grid cell: everything but the seed (seeds are what a cell aggregates over)."""
+    return {k: v for k, v in params.items() if k not in ("seed", "trial_id")}
+
+
+def run_trial(params: dict[str, Any], trial: dict[str, Any], trial_dir: str, threads: int = 1) -> dict[str, Any]:
+    """Train and evaluate one trial into ``trial_dir``; return its metrics (also metrics.json)."""
+    for var in THREAD_VARS:
+        os.environ[var] = str(threads)
+    import torch
+
+    torch.set_num_threads(threads)
+    from agents.artifacts import load_trained
+    from agents.config import load_train_config
+    from agents.evaluate import CONDITIONS, rollout, summarize
+    from agents.train import train
+
+    out = Path(trial_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "params.json", {"params": params, "trial": trial})
+    algo = params["algo"]
+    seed = int(params.get("seed", 0))
+    config_dir = trial.get("config_dir")
+    cfg = load_train_config(algo, Path(config_dir) / f"{algo}.yml" if config_dir else None)
+    env_kwargs = dict(cfg.env_kwargs)
+    if "mu_tors_range" in params:
+        lo, hi = (float(x) for x in params["mu_tors_range"])
+        env_kwargs["randomize"] = {**env_kwargs.get("randomize", {}), "mu_tors": (lo, hi)}
+    if "control_period" in params:
+        period = float(params["control_period"])
+        env_kwargs["control_period"] = period
+        env_kwargs["max_episode_steps"] = round(float(trial.get("episode_seconds", 6.0)) / period)
+    hyper = {k[3:]: v for k, v in params.items() if k.startswith("hp.")}
+    cfg = dataclasses.replace(cfg, env_kwargs=env_kwargs, algo_kwargs={**cfg.algo_kwargs, **hyper})
+    start = time.perf_counter()
+    info = train(
+        cfg,
+        out / "run",
+        seed=seed,
+        timesteps=trial.get("timesteps"),
+        eval_freq=0,
+        checkpoint_freq=0,
+        progress_bar=False,
+        threads=threads,
+    )
+    agent = load_trained(out / "run")
+    # Evaluation at the trial's control period; mu_tors pinned by each condition.
+    eval_kwargs = {k: v for k, v in env_kwargs.items() if k in ("control_period", "max_episode_steps")}
+    results = {}
+    for cond in trial.get("eval_conditions", ["nominal", "randomized"]):
+        eps = rollout(
+            lambda infos: agent,
+            CONDITIONS[cond],
+            int(trial.get("eval_episodes", 10)),
+            seed=int(trial.get("eval_seed", 0)),
+            env_kwargs=eval_kwargs,
+        )
+        results[cond] = summarize(eps)
+    metrics = {
+        "trial_id": params["trial_id"],
+        "params": params,
+        "cell": cell_of(params),
+        "train": {k: info[k] for k in ("status", "timesteps_done", "wall_time_s")},
+        "wall_time_s": round(time.perf_counter() - start, 2),
+        "conditions": results,
+    }
+    write_json(out / "metrics.json", metrics)  # last: marks the trial finished
+    return metrics
+
+
+def run_sweep(
+    spec: SweepSpec, address: str | None = None, out: Path | None = None, max_parallel: int | None = None
+) -> dict[str, Any]:
+    """Run every unfinished trial of ``spec`` on Ray; returns {"ran", "skipped", "metrics"}."""
+    import ray
+
+    out = Path(out or spec.out)
+    trials = expand_grid(spec)
+    done = [t for t in trials if (out / "trials" / t["trial_id"] / "metrics.json").exists()]
+    todo = [t for t in trials if t not in done]
+    threads = max(1, math.floor(spec.cpus_per_trial))
+    if todo:
+        runtime_env = {"env_vars": {v: str(threads) for v in THREAD_VARS}}
+        if address:
+            ray.init(address=address, runtime_env=runtime_env, ignore_reinit_error=True, log_to_driver=False)
+        else:
+            ray.init(
+                num_cpus=max_parallel or os.cpu_count(),
+                runtime_env=runtime_env,
+                include_dashboard=False,
+                ignore_reinit_error=True,
+                log_to_driver=False,
+            )
+        try:
+            task = ray.remote(num_cpus=spec.cpus_per_trial, max_retries=0)(run_trial)
+            refs = [task.remote(t, spec.trial, str((out / "trials" / t["trial_id"]).resolve()), threads) for t in todo]
+            pending = list(refs)
+            while pending:
+                ready, pending = ray.wait(pending, num_returns=1)
+                m = ray.get(ready[0])
+                print(
+                    f"finished {m['trial_id']} in {m['wall_time_s']:.1f} s ({len(refs) - len(pending)}/{len(refs)})",
+                    flush=True,
+                )
+        finally:
+            ray.shutdown()
+    metrics = [json.loads((out / "trials" / t["trial_id"] / "metrics.json").read_text()) for t in trials]
+    write_json(out / "sweep.json", {"name": spec.name, "trials": [t["trial_id"] for t in trials]})
+    return {
+        "ran": [t["trial_id"] for t in todo],
+        "skipped": [t["trial_id"] for t in done],
+        "metrics": metrics,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="pivot-gym sweep", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--config", type=Path, required=True, help="sweep file, e.g. configs/sweeps/small.yaml")
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="Ray cluster to join: 'auto' (the one `ray start` set up here) or HOST:PORT; "
+        "default: start a local instance",
+    )
+    parser.add_argument("--out", type=Path, default=None, help="sweep directory (default: the file's 'out')")
+    parser.add_argument("--max-parallel", type=int, default=None, help="local instance: CPUs to use")
+    args = parser.parse_args(argv)
+    spec = load_sweep(args.config)
+    res = run_sweep(spec, args.address, args.out, args.max_parallel)
+    out = Path(args.out or spec.out)
+    from agents.sweep_report import aggregate, write_report
+
+    rows = aggregate(res["metrics"])
+    md = write_report(rows, out)
+    print(md)
+    print(f"ran {len(res['ran'])} trial(s), skipped {len(res['skipped'])} already finished; results in {out}/")
+    return 0

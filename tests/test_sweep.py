@@ -1,0 +1,123 @@
+"""The Ray sweep: grid expansion, strict sweep files, a small local sweep, resume after a kill."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.test_agents import TINY
+
+pytest.importorskip("stable_baselines3")
+
+from agents.sweep import expand_grid, load_sweep, run_sweep
+from agents.sweep_report import aggregate, t_quantile_975, write_report
+
+SWEEP = """name: tiny
+out: {out}
+grid:
+  algo: [ppo, sac]
+  seed: [0, 1]
+  mu_tors_range: [[0.5e-3, 1.0e-3], [0.6e-3, 0.7e-3]]
+trial:
+  timesteps: {timesteps}
+  eval_episodes: 2
+  eval_conditions: [nominal]
+  config_dir: {configs}
+resources:
+  cpus_per_trial: 1
+"""
+
+
+def _sweep_file(tmp_path: Path, timesteps: int = 300) -> Path:
+    configs = tmp_path / "configs"
+    configs.mkdir(exist_ok=True)
+    for algo, text in TINY.items():
+        (configs / f"{algo}.yml").write_text(text)
+    path = tmp_path / "sweep.yaml"
+    path.write_text(SWEEP.format(out=tmp_path / "out", timesteps=timesteps, configs=configs))
+    return path
+
+
+def _finished(out: Path) -> set[str]:
+    return {p.parent.name for p in out.glob("trials/*/metrics.json")}
+
+
+def test_grid_expansion_is_the_cartesian_product_with_stable_ids(tmp_path):
+    spec = load_sweep(_sweep_file(tmp_path))
+    trials = expand_grid(spec)
+    assert len(trials) == 2 * 2 * 2
+    assert len({t["trial_id"] for t in trials}) == 8
+    assert [t["trial_id"] for t in trials] == [t["trial_id"] for t in expand_grid(load_sweep(_sweep_file(tmp_path)))]
+
+
+@pytest.mark.parametrize(
+    ("patch", "key"),
+    [("grid:\n", "grid:\n  learning_rate: [1]\n"), ("trial:\n", "trial:\n  timestep: 5\n"), ("name: tiny", "nme: x")],
+)
+def test_sweep_file_with_unknown_key_is_rejected(tmp_path, patch, key):
+    path = _sweep_file(tmp_path)
+    path.write_text(path.read_text().replace(patch, key))
+    with pytest.raises(ValueError, match="unknown"):
+        load_sweep(path)
+
+
+def test_t_quantile():
+    assert t_quantile_975(1) == pytest.approx(12.706)
+    assert t_quantile_975(4) == pytest.approx(2.776)
+    assert t_quantile_975(1000) == pytest.approx(1.96)
+
+
+@pytest.mark.ray
+def test_small_sweep_on_local_ray_resumes_only_the_missing_trials(tmp_path):
+    pytest.importorskip("ray")
+    path = _sweep_file(tmp_path, timesteps=600)
+    out = tmp_path / "out"
+    spec = load_sweep(path)
+    all_ids = {t["trial_id"] for t in expand_grid(spec)}
+
+    # 1. Start the sweep as a user would, and interrupt it (Ctrl-C) once some trials finished.
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent.parent)}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pivot_gym.cli", "sweep", "--config", str(path)],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    deadline = time.monotonic() + 240
+    while len(_finished(out)) < 2 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGINT)
+    proc.wait(timeout=120)
+    before = _finished(out)
+    assert len(before) >= 2
+    stamps = {t: (out / "trials" / t / "metrics.json").stat().st_mtime_ns for t in before}
+
+    # 2. Rerun: only the trials without metrics.json run; the finished ones are untouched.
+    res = run_sweep(spec, out=out, max_parallel=2)
+    assert set(res["skipped"]) == before
+    assert set(res["ran"]) == all_ids - before
+    assert _finished(out) == all_ids
+    assert all((out / "trials" / t / "metrics.json").stat().st_mtime_ns == stamps[t] for t in before)
+
+    # 3. Losing two results redoes exactly those two.
+    lost = sorted(all_ids)[:2]
+    for t in lost:
+        (out / "trials" / t / "metrics.json").unlink()
+    res = run_sweep(spec, out=out, max_parallel=2)
+    assert sorted(res["ran"]) == lost and len(res["skipped"]) == 6
+
+    # 4. Aggregation: one row per cell (algo x range) and condition, two seeds each.
+    rows = aggregate(res["metrics"])
+    assert len(rows) == 4
+    assert all(r["n_seeds"] == 2 and r["seeds"] in ("0,1", "1,0") for r in rows)
+    assert all("success_ci95" in r and "rms_error_deg_seed_sd" in r for r in rows)
+    md = write_report(rows, out)
+    assert md.count("\n| ppo") == 2 and md.count("\n| sac") == 2
+    saved = json.loads((out / "sweep_table.json").read_text())
+    assert len(saved) == 4
