@@ -106,11 +106,14 @@ class PivotEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Rewards
     Per step, with `e = theta - theta_ref`:
-    `r = 1.0 * exp(-|e| / 2 deg) - 20 * (increase of the overshoot past the goal, deg)
-    - 20 * |slip during the step, mm| - 100 * [terminated]`.
-    The tracking term is in [0, 1] so a well-held episode of 600 steps earns up to 600; the
-    overshoot term is charged once when the overshoot grows (it is irreversible), the slip term
-    sums to 20 per mm of total slip. Weights: argument `reward_weights`; reasons in docs/env.md.
+    `r = 1.0 * exp(-|e| / 2 deg) - 0.5 * f_n / force_limit
+    - 20 * (increase of the overshoot past the goal, deg) - 20 * |slip during the step, mm|
+    - 100 * [terminated]`.
+    The tracking term is in [0, 1]; the effort term (at most 0.5) removes the "squeeze at the
+    limit and never move" optimum; the overshoot term is charged once when the overshoot grows
+    (it is irreversible); the slip term sums to 20 per mm of slip. A well-tracked 600-step episode
+    earns about 500, holding the object still at 50 N about -230, dropping it -200 to -260.
+    Weights: argument `reward_weights`; reasons in docs/env.md.
 
     ## Starting State
     The object is held at rest at `theta_0` with `y = 0`. Per episode, drawn from
@@ -166,9 +169,7 @@ class PivotEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}"
-            )
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.config = make_config("PivotEnv", kwargs)
         self.render_mode = render_mode
         self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.config.control_period}
@@ -217,9 +218,7 @@ class PivotEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
-            gym.logger.warn(
-                "PivotEnv.render() called without a render_mode; pass render_mode='rgb_array' or 'human'"
-            )
+            gym.logger.warn("PivotEnv.render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
             return None
         if self._renderer is None:
             from pivot_gym.render import PivotRenderer

@@ -98,9 +98,10 @@ def observation_bounds(force_limit: float) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True)
 class RewardWeights:
-    """Weights of the four reward terms (docs/env.md, "Rewards").
+    """Weights of the five reward terms (docs/env.md, "Rewards").
 
     r = track * exp(-|theta - theta_ref| / track_scale)      tracking, in [0, track]
+        - effort * f_n / force_limit                         grip no harder than needed
         - overshoot * (new overshoot past the goal, deg)     charged once, when it happens
         - slip * |y_t - y_(t-1)| in mm                       slip during the step
         - termination * [object lost or overshoot limit]     once, on the terminal step
@@ -108,6 +109,7 @@ class RewardWeights:
 
     track: float = 1.0
     track_scale: float = 2.0 * DEG  # rad; 1 deg of error keeps 61 % of the tracking reward
+    effort: float = 0.5  # per step at force_limit (linear in the force)
     overshoot: float = 20.0  # per degree
     slip: float = 20.0  # per mm
     termination: float = 100.0
@@ -198,11 +200,7 @@ class TaskConfig:
             if value < 0 or (value == 0 and name in ("control_period", "force_limit", "lost_slip")):
                 raise ValueError(f"{name} must be > 0, got {value!r}")
             object.__setattr__(self, name, value)
-        if (
-            not isinstance(self.substeps, (int, np.integer))
-            or isinstance(self.substeps, bool)
-            or self.substeps < 1
-        ):
+        if not isinstance(self.substeps, (int, np.integer)) or isinstance(self.substeps, bool) or self.substeps < 1:
             raise ValueError(f"substeps must be a positive integer, got {self.substeps!r}")
         object.__setattr__(self, "substeps", int(self.substeps))
         for name in ("normalized_action", "tracking"):
@@ -218,8 +216,7 @@ class TaskConfig:
             unknown = set(weights) - {f.name for f in fields(RewardWeights)}
             if unknown:
                 raise ValueError(
-                    f"unknown reward_weights key(s) {sorted(unknown)}; known: "
-                    f"{[f.name for f in fields(RewardWeights)]}"
+                    f"unknown reward_weights key(s) {sorted(unknown)}; known: {[f.name for f in fields(RewardWeights)]}"
                 )
             weights = RewardWeights(**weights)
         elif not isinstance(weights, RewardWeights):
@@ -307,13 +304,14 @@ class TaskConfig:
             self.success_overshoot_tol,
             self.success_slip_tol,
             self.control_period,
+            w.effort / self.force_limit,
         ]
         assert len(head) == _C_LOW
         return np.ascontiguousarray(np.concatenate([head, low, high]), dtype=np.float64)
 
 
 # Layout of the kernel constants and of the per-env arrays.
-_C_LOW = 11  # [0:11] as in kernel_constants, obs low at [11:21], obs high at [21:31]
+_C_LOW = 12  # [0:12] as in kernel_constants, obs low at [12:22], obs high at [22:32]
 _N_OBS = len(OBS_FIELDS)
 # episode columns
 E_THETA0, E_GOAL, E_MAX_OVER, E_STEPS = 0, 1, 2, 3
@@ -375,6 +373,7 @@ def _finish(state_old, state_new, force, episode, consts, table, obs, out):
     w_track, track_scale, w_over, w_slip, w_term = consts[0], consts[1], consts[2], consts[3], consts[4]
     lost_slip, over_limit = consts[5], consts[6]
     tol_angle, tol_over, tol_slip, period = consts[7], consts[8], consts[9], consts[10]
+    w_effort = consts[11]
     last = table.shape[0] - 1
     for i in range(state_new.shape[0]):
         k = episode[i, E_STEPS] + 1.0
@@ -393,6 +392,7 @@ def _finish(state_old, state_new, force, episode, consts, table, obs, out):
             w_track * math.exp(-abs(err) / track_scale)
             - w_over * (over - over_old)
             - w_slip * abs(y - state_old[i, 1])
+            - w_effort * force[i]
         )
         if terminated:
             reward -= w_term
@@ -479,9 +479,7 @@ class TaskBatch:
             if arr.ndim == 0:
                 arr = np.full(n_reset, float(arr))
             elif arr.shape != (n_reset,):
-                raise ValueError(
-                    f"{where} must be a scalar or have shape ({n_reset},), got shape {arr.shape}"
-                )
+                raise ValueError(f"{where} must be a scalar or have shape ({n_reset},), got shape {arr.shape}")
             if not np.all(np.isfinite(arr)):
                 raise ValueError(f"{where} must be finite, got {value!r}")
             for v in np.unique(arr).tolist():

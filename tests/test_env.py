@@ -302,6 +302,7 @@ def test_reward_terms_recomputed_from_info() -> None:
         _, r, term, _, info = env.step(np.array([a]))
         expect = (
             math.exp(-abs(info["tracking_error"]) / (2 * DEG))
+            - 0.5 * info["force"] / 50.0
             - 20 * (info["overshoot"] - over_old) / DEG
             - 20e3 * abs(info["slip"] - y_old)
             - 100.0 * term
@@ -359,7 +360,7 @@ def test_oracle_tracks_and_succeeds() -> None:
                 break
         assert trunc and not term and step_info["is_success"]
         assert not successes[0]  # success means: the episode would succeed if it ended now
-        assert total > 550
+        assert total > 450
         assert step_info["overshoot"] < 0.1 * DEG and abs(step_info["slip"]) < 0.5e-3
     strict = gym.make(ENV_ID, success_angle_tol=1e-6)
     obs, info = strict.reset(seed=0)
@@ -368,7 +369,8 @@ def test_oracle_tracks_and_succeeds() -> None:
     assert trunc and not step_info["is_success"]
 
 
-def test_holding_and_dropping_score_below_tracking() -> None:
+def test_holding_and_dropping_score_below_zero() -> None:
+    """Squeezing at the limit (never moving) must not be a safe optimum: the effort term."""
     env = gym.make(ENV_ID, normalized_action=False)
     returns = {}
     for force in (0.0, 50.0):
@@ -379,7 +381,7 @@ def test_holding_and_dropping_score_below_tracking() -> None:
             total += r
             done = term or trunc
         returns[force] = total
-    assert returns[0.0] < 0 < returns[50.0] < 200
+    assert returns[0.0] < -100 and returns[50.0] < -100
 
 
 def test_rotational_model_and_no_reference_mode() -> None:
