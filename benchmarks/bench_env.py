@@ -42,9 +42,7 @@ def scalar_steps_per_s(env_id: str, steps: int, seed: int = 0) -> float:
     return steps / elapsed
 
 
-def vector_steps_per_s(
-    env_id: str, num_envs: int, steps: int, seed: int = 0
-) -> tuple[float, gym.vector.VectorEnv]:
+def vector_steps_per_s(env_id: str, num_envs: int, steps: int, seed: int = 0) -> tuple[float, gym.vector.VectorEnv]:
     envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
     envs.action_space.seed(seed)
     actions = [envs.action_space.sample() for _ in range(steps)]

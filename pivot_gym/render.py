@@ -22,9 +22,7 @@ try:
 except ImportError as exc:  # pragma: no cover - depends on the install
     from gymnasium.error import DependencyNotInstalled
 
-    raise DependencyNotInstalled(
-        'rendering PivotEnv needs matplotlib: pip install "pivot-gym[plots]"'
-    ) from exc
+    raise DependencyNotInstalled('rendering PivotEnv needs matplotlib: pip install "pivot-gym[plots]"') from exc
 
 __all__ = ["PivotRenderer"]
 
@@ -71,9 +69,7 @@ class PivotRenderer:
         self._scale = None
         (self._goal,) = self.ax.plot([], [], ":", color="tab:green", lw=2, label="goal")
         (self._ref,) = self.ax.plot([], [], "--", color="tab:orange", lw=2, label="reference")
-        (self._obj,) = self.ax.plot(
-            [], [], "-", color="tab:blue", lw=8, solid_capstyle="round", label="object"
-        )
+        (self._obj,) = self.ax.plot([], [], "-", color="tab:blue", lw=8, solid_capstyle="round", label="object")
         (self._com,) = self.ax.plot([], [], "o", color="navy", ms=6)
         self._body = Rectangle((0, 0), 0, 0, color="0.35")
         self._pad = Circle((0, 0), 0, color="0.15", zorder=5)
@@ -82,9 +78,7 @@ class PivotRenderer:
         for patch in (self._body, self._pad, self._gauge_bg, self._gauge):
             self.ax.add_patch(patch)
         self._gauge_label = self.ax.text(0, 0, "f_n", ha="center", va="top", fontsize=8)
-        self._text = self.ax.text(
-            0.02, 0.98, "", transform=self.ax.transAxes, va="top", family="monospace", fontsize=8
-        )
+        self._text = self.ax.text(0.02, 0.98, "", transform=self.ax.transAxes, va="top", family="monospace", fontsize=8)
         self.ax.legend(loc="lower left", fontsize=7, frameon=False)
 
     def _layout(self, l_center: float) -> None:

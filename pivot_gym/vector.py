@@ -83,15 +83,11 @@ class PivotVectorEnv(VectorEnv):
         **kwargs: Any,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}"
-            )
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         if max_episode_steps is not None and (
             not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1
         ):
-            raise ValueError(
-                f"max_episode_steps must be a positive integer or None, got {max_episode_steps!r}"
-            )
+            raise ValueError(f"max_episode_steps must be a positive integer or None, got {max_episode_steps!r}")
         self.config = make_config("PivotVectorEnv", kwargs)
         self._batch = TaskBatch(self.config, num_envs)
         self.num_envs = self._batch.n
@@ -140,14 +136,10 @@ class PivotVectorEnv(VectorEnv):
         if mask is not None and arr.ndim == 1 and arr.shape == (self.num_envs,):
             return arr[mask]
         if arr.ndim == 1 and arr.shape != (self.num_envs,):
-            raise ValueError(
-                f"reset option {key!r} must be a scalar or have shape ({self.num_envs},), got {arr.shape}"
-            )
+            raise ValueError(f"reset option {key!r} must be a scalar or have shape ({self.num_envs},), got {arr.shape}")
         return value
 
-    def step(
-        self, actions: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if self._needs_reset:
             raise RuntimeError("PivotVectorEnv: call reset() before step()")
         a = np.asarray(actions)

@@ -73,9 +73,7 @@ def test_vector_equals_scalar_envs_with_same_parameters() -> None:
     venv = PivotVectorEnv(num_envs=n, **kwargs)
     vobs, vinfo = venv.reset(seed=1, options=pins)
     envs = [gym.make(ENV_ID, **kwargs) for _ in range(n)]
-    sobs = [
-        env.reset(seed=100 + i, options={k: v[i] for k, v in pins.items()})[0] for i, env in enumerate(envs)
-    ]
+    sobs = [env.reset(seed=100 + i, options={k: v[i] for k, v in pins.items()})[0] for i, env in enumerate(envs)]
     np.testing.assert_array_equal(vobs, np.stack(sobs))
     np.testing.assert_array_equal(vinfo["privileged"]["mu_tors"], pins["mu_tors"])
     actions = rng.uniform(-0.4, -0.1, (150, n, 1))
