@@ -96,7 +96,9 @@ def test_resting_object_under_a_load_inside_the_surface_stays_at_rest(
         # The grasp holds exactly the load: friction = -load.
         np.testing.assert_allclose(res.friction, [-f_load, -tau_load], rtol=1e-9, atol=1e-15)
     elif inside > 1.0 + 1e-6 and model == "combined":
-        assert np.any(res.state[2:] != 0.0)
+        # Outside the surface the object starts to slide within one step (several steps may
+        # bring it to rest again elsewhere).
+        assert np.any(step(params, state, fn, dt, f_ext, tau_ext, model=model).state[2:] != 0.0)
 
 
 @settings(max_examples=300, deadline=None)
