@@ -89,7 +89,9 @@ def slide_scale(p: float, q: float, alpha_y: float, alpha_w: float) -> float:
             new = sigma - G / dG if dG > 0.0 and math.isfinite(dG) else 0.5 * (lo + hi)
             if not (lo <= new <= hi):
                 new = 0.5 * (lo + hi)
-        if abs(new - sigma) <= 4e-16 * new or hi - lo <= 4e-16 * hi:
+        # Stop at the round-off floor: the residual of G is only known to ~1e-15 relative, and
+        # a tighter test lets Newton jitter between neighbouring floats until the cap.
+        if abs(new - sigma) <= 4e-15 * new or hi - lo <= 4e-15 * hi:
             return new
         sigma = new
     return sigma

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from pivot_gym.contact import capacities, slide_scale
 from pivot_gym.params import PlantParams
@@ -191,9 +191,7 @@ def substep(
     vy_free = vy + dt * f_load / m
     w_free = w + dt * tau_load / inertia
     if model == 0:
-        vy_new, w_new, fric_y, fric_tau = combined_velocity(
-            vy_free, w_free, fn, dt, m, inertia, mu, mu_tors, gamma
-        )
+        vy_new, w_new, fric_y, fric_tau = combined_velocity(vy_free, w_free, fn, dt, m, inertia, mu, mu_tors, gamma)
     else:
         vy_new, w_new, fric_y, fric_tau = rotational_velocity(
             vy, vy_free, w_free, f_load, tau_load, fn, dt, m, inertia, mu, mu_tors, gamma
@@ -202,7 +200,59 @@ def substep(
 
 
 @njit(cache=True)
-def _advance_batch(
+def _advance_one(
+    i: int,
+    model: int,
+    params: np.ndarray,
+    state: np.ndarray,
+    fn: np.ndarray,
+    dt: float,
+    n_substeps: int,
+    ext: np.ndarray,
+    out_state: np.ndarray,
+    out_friction: np.ndarray,
+) -> None:
+    m, l_c, inertia, g, mu, mu_tors, gamma = (
+        params[i, 0],
+        params[i, 1],
+        params[i, 2],
+        params[i, 3],
+        params[i, 4],
+        params[i, 5],
+        params[i, 6],
+    )
+    theta, y, w, vy = state[i, 0], state[i, 1], state[i, 2], state[i, 3]
+    fy = 0.0
+    ftau = 0.0
+    for _ in range(n_substeps):
+        theta, y, w, vy, fy, ftau = substep(
+            model,
+            theta,
+            y,
+            w,
+            vy,
+            fn[i],
+            dt,
+            m,
+            l_c,
+            inertia,
+            g,
+            mu,
+            mu_tors,
+            gamma,
+            ext[i, 0],
+            ext[i, 1],
+        )
+    out_state[i, 0] = theta
+    out_state[i, 1] = y
+    out_state[i, 2] = w
+    out_state[i, 3] = vy
+    out_friction[i, 0] = fy
+    out_friction[i, 1] = ftau
+
+
+@njit(cache=True)
+def _advance_serial(
     model: int,
     params: np.ndarray,
     state: np.ndarray,
@@ -214,43 +264,28 @@ def _advance_batch(
     out_friction: np.ndarray,
 ) -> None:
     for i in range(state.shape[0]):
-        m, l_c, inertia, g, mu, mu_tors, gamma = (
-            params[i, 0],
-            params[i, 1],
-            params[i, 2],
-            params[i, 3],
-            params[i, 4],
-            params[i, 5],
-            params[i, 6],
-        )
-        theta, y, w, vy = state[i, 0], state[i, 1], state[i, 2], state[i, 3]
-        fy = 0.0
-        ftau = 0.0
-        for _ in range(n_substeps):
-            theta, y, w, vy, fy, ftau = substep(
-                model,
-                theta,
-                y,
-                w,
-                vy,
-                fn[i],
-                dt,
-                m,
-                l_c,
-                inertia,
-                g,
-                mu,
-                mu_tors,
-                gamma,
-                ext[i, 0],
-                ext[i, 1],
-            )
-        out_state[i, 0] = theta
-        out_state[i, 1] = y
-        out_state[i, 2] = w
-        out_state[i, 3] = vy
-        out_friction[i, 0] = fy
-        out_friction[i, 1] = ftau
+        _advance_one(i, model, params, state, fn, dt, n_substeps, ext, out_state, out_friction)
+
+
+@njit(cache=True, parallel=True)
+def _advance_parallel(
+    model: int,
+    params: np.ndarray,
+    state: np.ndarray,
+    fn: np.ndarray,
+    dt: float,
+    n_substeps: int,
+    ext: np.ndarray,
+    out_state: np.ndarray,
+    out_friction: np.ndarray,
+) -> None:
+    # Envs are independent (no reduction), so the result equals the serial loop bit for bit.
+    for i in prange(state.shape[0]):
+        _advance_one(i, model, params, state, fn, dt, n_substeps, ext, out_state, out_friction)
+
+
+# Below this batch size a thread pool costs more than it saves (the scalar env is N = 1).
+PARALLEL_MIN_ENVS = 256
 
 
 def advance(
@@ -267,9 +302,11 @@ def advance(
     """Unchecked hot path for the envs: all arrays float64, C-contiguous, pre-validated.
 
     params (N, 7), state (N, 4), normal_force (N,), external (N, 2) = (f_ext, tau_ext);
-    writes out_state (N, 4) and out_friction (N, 2) (friction of the last substep).
+    writes out_state (N, 4) and out_friction (N, 2) (friction of the last substep). Batches of
+    at least PARALLEL_MIN_ENVS run on numba's thread pool (``NUMBA_NUM_THREADS`` caps it).
     """
-    _advance_batch(model_code, params, state, normal_force, dt, n_substeps, external, out_state, out_friction)
+    kernel = _advance_parallel if state.shape[0] >= PARALLEL_MIN_ENVS else _advance_serial
+    kernel(model_code, params, state, normal_force, dt, n_substeps, external, out_state, out_friction)
 
 
 def as_param_matrix(params: PlantParams | np.ndarray | list[PlantParams], n: int) -> np.ndarray:
