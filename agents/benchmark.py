@@ -226,7 +226,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="pivot-gym benchmark", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--episodes", type=int, default=20, help="episodes per condition")
+    parser.add_argument("--episodes", type=int, default=50, help="episodes per condition")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("results/benchmark"))
     parser.add_argument("--agents", nargs="+", default=list(DEFAULT_AGENTS))

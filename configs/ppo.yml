@@ -4,7 +4,7 @@
 #   python -m rl_zoo3.train --algo ppo --env PivotEnv-v0 --gym-packages pivot_gym --conf-file configs/ppo.yml
 PivotEnv-v0:
   n_envs: 8
-  n_timesteps: !!float 4e5
+  n_timesteps: !!float 1e6
   policy: MlpPolicy
   normalize: true          # VecNormalize(obs and reward); statistics saved with the model
   n_steps: 256             # 8 x 256 = 2048 steps per update (3.4 episodes of 600 steps)
