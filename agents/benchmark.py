@@ -99,7 +99,6 @@ def run_benchmark(
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
     if policies is None:
         policies = {a: PRETRAINED_DIR / a for a in ("ppo", "sac") if (PRETRAINED_DIR / a / "model.zip").exists()}
-    agents = [a for a in agents if a in BASELINES or a in policies] if policies is not None else list(agents)
     factories = agent_factories(agents, policies)
     start = time.perf_counter()
     episodes: dict[tuple[str, str], list[Episode]] = {}

@@ -9,6 +9,7 @@ an unknown key raises, naming the key and the file (no ``**kwargs`` swallowing, 
 
 from __future__ import annotations
 
+import copy
 import inspect
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -79,7 +80,8 @@ class TrainConfig:
                 value = linear_schedule(float(number))
             if key == "train_freq" and isinstance(value, list):
                 value = tuple(value)
-            out[key] = value
+            # SB3 mutates some of these (e.g. adds use_sde to policy_kwargs): hand it a copy.
+            out[key] = copy.deepcopy(value)
         return out
 
 

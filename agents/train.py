@@ -22,6 +22,14 @@ from pivot_gym.io import write_json
 __all__ = ["main", "train"]
 
 
+def _relative(path: str) -> str:
+    """``path`` relative to the working directory when it lies below it (portable run records)."""
+    try:
+        return str(Path(path).resolve().relative_to(Path.cwd()))
+    except ValueError:
+        return path
+
+
 def _make_callbacks(
     cfg: TrainConfig,
     out: Path,
@@ -133,7 +141,7 @@ def train(
         "env_id": cfg.env_id,
         "seed": seed,
         "timesteps_requested": total,
-        "config_file": cfg.source,
+        "config_file": _relative(cfg.source),
         "n_envs": cfg.n_envs,
         "env_kwargs": cfg.env_kwargs,
         "algo_kwargs": {k: v for k, v in cfg.algo_kwargs.items()},

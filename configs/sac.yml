@@ -4,7 +4,7 @@
 #   python -m rl_zoo3.train --algo sac --env PivotEnv-v0 --gym-packages pivot_gym --conf-file configs/sac.yml
 PivotEnv-v0:
   n_envs: 1
-  n_timesteps: !!float 6e4
+  n_timesteps: !!float 1.5e5
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: false}
   learning_rate: !!float 1e-3
