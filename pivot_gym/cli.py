@@ -36,7 +36,7 @@ _EXTRA_OF_MODULE = {
 
 def _usage() -> str:
     lines = ["usage: pivot-gym <command> [options]", "", "commands:"]
-    lines += [f"  {name:<10} {summary}" for name, (_, _, summary) in COMMANDS.items()]
+    lines += [f"  {name:<10} {summary} (extra: {extra})" for name, (_, extra, summary) in COMMANDS.items()]
     lines += ["", "Run 'pivot-gym <command> --help' for a command's options."]
     return "\n".join(lines)
 
@@ -55,22 +55,22 @@ def main(argv: list[str] | None = None) -> int:
     if name not in COMMANDS:
         print(f"pivot-gym: unknown command {name!r}\n\n{_usage()}", file=sys.stderr)
         return 2
-    module_name, extra, _ = COMMANDS[name]
+    module_name = COMMANDS[name][0]
     try:
-        module = importlib.import_module(module_name)
+        # Import and run inside the guard: a subcommand may import an extra's package lazily.
+        return int(importlib.import_module(module_name).main(rest) or 0)
     except ModuleNotFoundError as exc:
         missing = (exc.name or "").split(".")[0]
-        if missing in _EXTRA_OF_MODULE or missing in ("baselines", "agents"):
-            hint = _EXTRA_OF_MODULE.get(missing, extra)
-            hint_cmd = "pip install torch==2.13.0 && " if hint == "rl" else ""
-            print(
-                f"pivot-gym {name}: needs the '{hint}' extra ({missing} is not installed): "
-                f"{hint_cmd}pip install 'pivot-gym[{hint}]'",
-                file=sys.stderr,
-            )
-            return 1
-        raise
-    return int(module.main(rest) or 0)
+        if missing not in _EXTRA_OF_MODULE:
+            raise
+        hint = _EXTRA_OF_MODULE[missing]
+        hint_cmd = "pip install torch==2.13.0 && " if hint == "rl" else ""
+        print(
+            f"pivot-gym {name}: needs the '{hint}' extra ({missing} is not installed): "
+            f"{hint_cmd}pip install 'pivot-gym[{hint}]'",
+            file=sys.stderr,
+        )
+        return 1
 
 
 if __name__ == "__main__":
