@@ -9,15 +9,15 @@ from __future__ import annotations
 import importlib
 import sys
 
-# name -> (module with main(argv) -> int, extra that provides its dependencies, summary)
+# name -> (module with main(argv) -> int, extras that provide its dependencies, summary)
 COMMANDS: dict[str, tuple[str, str, str]] = {
     "reproduce": (
         "pivot_gym.reproduce_all",
-        "plots",
+        "plots, baselines",
         "reproduce the thesis's figures and numbers (ch. 3 and 5)",
     ),
     "train": ("agents.train", "rl", "train PPO or SAC on PivotEnv-v0"),
-    "benchmark": ("agents.benchmark", "rl", "evaluate every agent and write the benchmark table"),
+    "benchmark": ("agents.benchmark", "rl, baselines, plots", "evaluate every agent and write the benchmark table"),
     "sweep": ("agents.sweep", "ray", "run a training/benchmark grid on Ray"),
 }
 
