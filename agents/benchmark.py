@@ -194,22 +194,24 @@ def _plot(episodes: dict, agents: list[str], conditions: list[str], out: Path) -
         save(fig, f"trajectories_{label}.png")
 
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    keys = ("success", "rms_error_deg", "slip_mm")
     for name in agents:
-        mus, vals = [], {"success": [], "rms_error_deg": [], "slip_mm": []}
+        # One point per fixed-mu_tors condition; randomized episodes binned in 5 equal bins.
+        groups: dict[float, list] = {}
         for cond in conditions:
-            for e in episodes[(name, cond)]:
-                mus.append(e.mu_tors)
-                for k in vals:
-                    vals[k].append(e.metrics[k])
-        mus_arr = np.array(mus)
-        order = np.argsort(mus_arr)
-        bins = np.quantile(mus_arr, np.linspace(0, 1, 8))
-        idx = np.clip(np.searchsorted(bins, mus_arr[order], side="right") - 1, 0, len(bins) - 2)
-        centers = [mus_arr[order][idx == b].mean() for b in range(len(bins) - 1) if np.any(idx == b)]
-        for ax, key in zip(axes, vals, strict=True):
-            v = np.array(vals[key])[order]
-            means = [v[idx == b].mean() for b in range(len(bins) - 1) if np.any(idx == b)]
-            ax.plot(np.array(centers) * 1e3, means, "o-", ms=3, lw=1, label=name)
+            eps = episodes[(name, cond)]
+            if isinstance(CONDITIONS[cond].mu_tors, tuple):
+                lo, hi = CONDITIONS[cond].mu_tors
+                edges = np.linspace(lo, hi, 6)
+                for e in eps:
+                    b = min(int(np.searchsorted(edges, e.mu_tors, side="right")) - 1, 4)
+                    groups.setdefault(0.5 * (edges[b] + edges[b + 1]), []).append(e)
+            else:
+                groups.setdefault(float(CONDITIONS[cond].mu_tors), []).extend(eps)
+        mus = sorted(groups)
+        for ax, key in zip(axes, keys, strict=True):
+            means = [np.mean([e.metrics[key] for e in groups[m]]) for m in mus]
+            ax.plot(np.array(mus) * 1e3, means, "o-", ms=3, lw=1, label=name)
     for ax, title in zip(axes, ("success rate", "RMS tracking error [deg]", "slip [mm]"), strict=True):
         ax.set_xlabel("mu_tors [1e-3 m N^-0.3]")
         ax.set_title(title, fontsize=9)
