@@ -20,6 +20,7 @@ import itertools
 import json
 import math
 import os
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -203,7 +204,10 @@ def run_sweep(
             refs = [task.remote(t, spec.trial, str((out / "trials" / t["trial_id"]).resolve()), threads) for t in todo]
             pending = list(refs)
             while pending:
-                ready, pending = ray.wait(pending, num_returns=1)
+                # A timeout returns control to Python every second, so Ctrl-C is handled promptly.
+                ready, pending = ray.wait(pending, num_returns=1, timeout=1.0)
+                if not ready:
+                    continue
                 m = ray.get(ready[0])
                 print(
                     f"finished {m['trial_id']} in {m['wall_time_s']:.1f} s ({len(refs) - len(pending)}/{len(refs)})",
@@ -235,8 +239,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--max-parallel", type=int, default=None, help="local instance: CPUs to use")
     args = parser.parse_args(argv)
     spec = load_sweep(args.config)
-    res = run_sweep(spec, args.address, args.out, args.max_parallel)
     out = Path(args.out or spec.out)
+    try:
+        res = run_sweep(spec, args.address, args.out, args.max_parallel)
+    except KeyboardInterrupt:
+        done = len(list(out.glob("trials/*/metrics.json")))
+        print(
+            f"\ninterrupted: {done} of {len(expand_grid(spec))} trials finished in {out}/; "
+            "run the same command again to complete only the missing ones",
+            file=sys.stderr,
+        )
+        return 130
     from agents.sweep_report import aggregate, write_report
 
     rows = aggregate(res["metrics"])

@@ -94,8 +94,9 @@ def test_small_sweep_on_local_ray_resumes_only_the_missing_trials(tmp_path):
         time.sleep(0.2)
     os.killpg(proc.pid, signal.SIGINT)
     proc.wait(timeout=120)
+    assert proc.returncode == 130  # interrupted, with a message, not a traceback
     before = _finished(out)
-    assert len(before) >= 2
+    assert 2 <= len(before) < len(all_ids)  # stopped midway
     stamps = {t: (out / "trials" / t / "metrics.json").stat().st_mtime_ns for t in before}
 
     # 2. Rerun: only the trials without metrics.json run; the finished ones are untouched.
