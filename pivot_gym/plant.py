@@ -72,20 +72,18 @@ def _coulomb_1d(v_free: float, inertia: float, capacity: float, dt: float) -> tu
 def combined_velocity(
     vy_free: float,
     w_free: float,
-    fn: float,
+    f_max: float,
+    tau_max: float,
     dt: float,
     m: float,
     inertia: float,
-    mu: float,
-    mu_tors: float,
-    gamma: float,
 ) -> tuple[float, float, float, float]:
-    """End-of-step velocity and total friction of the combined model from v* (DESIGN.md 2-3).
+    """End-of-step velocity and total friction of the combined model from v* (DESIGN.md 2-3),
+    for the per-finger capacities (f_t,max, tau_max) of eqs. (3.6)/(3.9).
 
     Returns (v_y, omega, friction_y, friction_tau); the friction is computed in closed form,
     not as a velocity difference, so it stays accurate for tiny dt.
     """
-    f_max, tau_max = capacities(fn, mu, mu_tors, gamma)
     if f_max == 0.0 and tau_max == 0.0:
         return vy_free, w_free, 0.0, 0.0  # no grip: free motion
     # A degenerate surface (mu = 0 or mu_tors = 0) is a segment: that axis moves freely and
@@ -129,16 +127,13 @@ def rotational_velocity(
     w_free: float,
     f_load: float,
     tau_load: float,
-    fn: float,
+    f_max: float,
+    tau_max: float,
     dt: float,
     m: float,
     inertia: float,
-    mu: float,
-    mu_tors: float,
-    gamma: float,
 ) -> tuple[float, float, float, float]:
     """End-of-step velocity and friction of the rotational model (eqs. 3.19-3.22, 3.29-3.30)."""
-    f_max, tau_max = capacities(fn, mu, mu_tors, gamma)
     if f_max == 0.0 and tau_max == 0.0:
         return vy_free, w_free, 0.0, 0.0
     # Direction of the load on the normalized circle: (f', tau') / |(f', tau')|, written
@@ -169,19 +164,18 @@ def substep(
     y: float,
     w: float,
     vy: float,
-    fn: float,
+    f_max: float,
+    tau_max: float,
     dt: float,
     m: float,
     l_center: float,
     inertia: float,
     g: float,
-    mu: float,
-    mu_tors: float,
-    gamma: float,
     f_ext: float,
     tau_ext: float,
 ) -> tuple[float, float, float, float, float, float]:
-    """One plant step of length dt. Returns (theta, y, omega, v_y, friction_y, friction_tau).
+    """One plant step of length dt with per-finger capacities (f_t,max, tau_max) =
+    ``contact.capacities(f_n, ...)``. Returns (theta, y, omega, v_y, friction_y, friction_tau).
 
     The friction returned is the total applied by both fingers, averaged over the step
     (impulse / dt), so it can be checked against the doubled limit surface.
@@ -191,10 +185,10 @@ def substep(
     vy_free = vy + dt * f_load / m
     w_free = w + dt * tau_load / inertia
     if model == 0:
-        vy_new, w_new, fric_y, fric_tau = combined_velocity(vy_free, w_free, fn, dt, m, inertia, mu, mu_tors, gamma)
+        vy_new, w_new, fric_y, fric_tau = combined_velocity(vy_free, w_free, f_max, tau_max, dt, m, inertia)
     else:
         vy_new, w_new, fric_y, fric_tau = rotational_velocity(
-            vy, vy_free, w_free, f_load, tau_load, fn, dt, m, inertia, mu, mu_tors, gamma
+            vy, vy_free, w_free, f_load, tau_load, f_max, tau_max, dt, m, inertia
         )
     return theta + dt * w_new, y + dt * vy_new, w_new, vy_new, fric_y, fric_tau
 
@@ -222,26 +216,13 @@ def _advance_one(
         params[i, 6],
     )
     theta, y, w, vy = state[i, 0], state[i, 1], state[i, 2], state[i, 3]
+    # f_n is held over the call: the capacities (a pow) are computed once, not per substep.
+    f_max, tau_max = capacities(fn[i], mu, mu_tors, gamma)
     fy = 0.0
     ftau = 0.0
     for _ in range(n_substeps):
         theta, y, w, vy, fy, ftau = substep(
-            model,
-            theta,
-            y,
-            w,
-            vy,
-            fn[i],
-            dt,
-            m,
-            l_c,
-            inertia,
-            g,
-            mu,
-            mu_tors,
-            gamma,
-            ext[i, 0],
-            ext[i, 1],
+            model, theta, y, w, vy, f_max, tau_max, dt, m, l_c, inertia, g, ext[i, 0], ext[i, 1]
         )
     out_state[i, 0] = theta
     out_state[i, 1] = y
