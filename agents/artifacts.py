@@ -75,7 +75,7 @@ class TrainedAgent:
 
 def load_trained(run_dir: str | Path, *, model_file: str = MODEL_FILE, device: str = "cpu") -> TrainedAgent:
     """Load ``model.zip`` and, if present, ``vecnormalize.pkl`` from ``run_dir``."""
-    from stable_baselines3 import PPO, SAC
+    from agents.config import ALGOS, algo_class
 
     run_dir = Path(run_dir)
     info_path = run_dir / INFO_FILE
@@ -84,10 +84,9 @@ def load_trained(run_dir: str | Path, *, model_file: str = MODEL_FILE, device: s
     path = run_dir / model_file
     if not path.exists():
         raise FileNotFoundError(f"no {model_file} in {run_dir}")
-    classes = {"ppo": PPO, "sac": SAC}
-    if algo not in classes:
-        raise ValueError(f"{info_path}: unknown or missing 'algo' ({algo!r}); expected one of {sorted(classes)}")
-    model = classes[algo].load(path, device=device)
+    if algo not in ALGOS:
+        raise ValueError(f"{info_path}: unknown or missing 'algo' ({algo!r}); expected one of {sorted(ALGOS)}")
+    model = algo_class(algo).load(path, device=device)
     norm_path = run_dir / NORM_FILE
     obs_rms, clip_obs, eps = None, 10.0, 1e-8
     if norm_path.exists():

@@ -40,6 +40,11 @@ METRICS = (
 )
 
 
+def shipped_policies() -> dict[str, Path]:
+    """The learned policies that ship in agents/pretrained/ (those present)."""
+    return {a: PRETRAINED_DIR / a for a in ("ppo", "sac") if (PRETRAINED_DIR / a / "model.zip").exists()}
+
+
 def _baseline_factory(name: str):
     from baselines.agents import make_agent
 
@@ -98,7 +103,7 @@ def run_benchmark(
     if n_episodes < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
     if policies is None:
-        policies = {a: PRETRAINED_DIR / a for a in ("ppo", "sac") if (PRETRAINED_DIR / a / "model.zip").exists()}
+        policies = shipped_policies()
     factories = agent_factories(agents, policies)
     start = time.perf_counter()
     episodes: dict[tuple[str, str], list[Episode]] = {}
@@ -241,7 +246,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--no-plots", action="store_true")
     args = parser.parse_args(argv)
-    policies = {a: PRETRAINED_DIR / a for a in ("ppo", "sac") if (PRETRAINED_DIR / a / "model.zip").exists()}
+    policies = shipped_policies()
     agents = list(args.agents)
     for spec in args.policy:
         name, sep, path = spec.partition("=")

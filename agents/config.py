@@ -17,7 +17,7 @@ from typing import Any
 
 import yaml
 
-__all__ = ["ALGOS", "TrainConfig", "linear_schedule", "load_train_config"]
+__all__ = ["ALGOS", "TrainConfig", "algo_class", "linear_schedule", "load_train_config"]
 
 # Zoo keys that are not algorithm arguments and that `pivot-gym train` implements.
 ZOO_KEYS = {"n_envs", "n_timesteps", "policy", "normalize", "env_kwargs"}
@@ -34,7 +34,8 @@ UNSUPPORTED_ZOO_KEYS = {
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
 
 
-def _algo_class(algo: str) -> type:
+def algo_class(algo: str) -> type:
+    """The stable-baselines3 class for ``algo`` ("ppo" or "sac")."""
     import stable_baselines3 as sb3
 
     try:
@@ -87,7 +88,7 @@ class TrainConfig:
 
 def load_train_config(algo: str, path: str | Path | None = None, env_id: str = "PivotEnv-v0") -> TrainConfig:
     """Read ``configs/<algo>.yml`` (or ``path``) strictly; unknown keys raise ``ValueError``."""
-    cls = _algo_class(algo)
+    cls = algo_class(algo)
     file = Path(path) if path is not None else CONFIG_DIR / f"{algo}.yml"
     with open(file, encoding="utf-8") as fh:
         data = yaml.safe_load(fh) or {}

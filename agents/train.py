@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.artifacts import INFO_FILE, save_artifacts
-from agents.config import ALGOS, TrainConfig, load_train_config
+from agents.config import ALGOS, TrainConfig, algo_class, load_train_config
 from pivot_gym.io import write_json
 
 __all__ = ["main", "train"]
@@ -61,10 +61,7 @@ def _make_callbacks(
         """EvalCallback saves best_model.zip; keep the matching statistics beside it."""
 
         def _on_step(self) -> bool:
-            if vec_norm is not None:
-                save_artifacts(self.model, out, vec_norm, prefix="best_")
-            else:
-                save_artifacts(self.model, out, prefix="best_")
+            save_artifacts(self.model, out, vec_norm, prefix="best_")
             return True
 
     callbacks: list = []
@@ -124,7 +121,7 @@ def train(
     vec_norm = None
     if cfg.normalize is not None:
         env = vec_norm = VecNormalize(env, **cfg.normalize)
-    algo_cls = {"ppo": sb3.PPO, "sac": sb3.SAC}[cfg.algo]
+    algo_cls = algo_class(cfg.algo)
     model = algo_cls(
         cfg.policy,
         env,

@@ -122,7 +122,6 @@ def combined_velocity(
 
 @njit(cache=True)
 def rotational_velocity(
-    vy: float,
     vy_free: float,
     w_free: float,
     f_load: float,
@@ -188,7 +187,7 @@ def substep(
         vy_new, w_new, fric_y, fric_tau = combined_velocity(vy_free, w_free, f_max, tau_max, dt, m, inertia)
     else:
         vy_new, w_new, fric_y, fric_tau = rotational_velocity(
-            vy, vy_free, w_free, f_load, tau_load, f_max, tau_max, dt, m, inertia
+            vy_free, w_free, f_load, tau_load, f_max, tau_max, dt, m, inertia
         )
     return theta + dt * w_new, y + dt * vy_new, w_new, vy_new, fric_y, fric_tau
 

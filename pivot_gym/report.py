@@ -12,7 +12,7 @@ __all__ = ["format_value", "markdown_table"]
 def format_value(value: Any, digits: int = 4) -> str:
     if isinstance(value, bool) or value is None:
         return str(value)
-    if isinstance(value, (int,)) and not isinstance(value, bool):
+    if isinstance(value, int):
         return str(value)
     try:
         x = float(value)
