@@ -75,7 +75,7 @@ class TrainedAgent:
 
 def load_trained(run_dir: str | Path, *, model_file: str = MODEL_FILE, device: str = "cpu") -> TrainedAgent:
     """Load ``model.zip`` and, if present, ``vecnormalize.pkl`` from ``run_dir``."""
-    from agents.config import ALGOS, algo_class
+    from pivot_gym.agents.config import ALGOS, algo_class
 
     run_dir = Path(run_dir)
     info_path = run_dir / INFO_FILE

@@ -13,18 +13,19 @@ import argparse
 import math
 import time
 from collections.abc import Mapping, Sequence
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pivot_gym.agents.evaluate import CONDITIONS, Episode, rollout, summarize
 
-from agents.evaluate import CONDITIONS, Episode, rollout, summarize
-from pivot_gym.io import atomic_write, write_csv, write_json, write_text
-from pivot_gym.report import markdown_table
+from pivot_gym.io import atomic_write, markdown_table, write_csv, write_json, write_text
 
 __all__ = ["PRETRAINED_DIR", "agent_factories", "main", "run_benchmark"]
 
-PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
+# Package data of pivot_gym.agents; pip installs it as plain files.
+PRETRAINED_DIR = Path(str(resources.files("pivot_gym.agents"))) / "pretrained"
 BASELINES = ("adaptive", "model-free", "model-free-noref", "constant", "adaptive-oracle")
 DEFAULT_AGENTS = ("ppo", "sac", *BASELINES)
 
@@ -46,7 +47,7 @@ def shipped_policies() -> dict[str, Path]:
 
 
 def _baseline_factory(name: str):
-    from baselines.agents import make_agent
+    from pivot_gym.baselines.agents import make_agent
 
     def factory(infos: Sequence[Mapping[str, Any]]) -> Any:
         if name == "adaptive-oracle":
@@ -59,7 +60,7 @@ def _baseline_factory(name: str):
 
 
 def _trained_factory(run_dir: Path):
-    from agents.artifacts import load_trained
+    from pivot_gym.agents.artifacts import load_trained
 
     agent = load_trained(run_dir)
     return lambda infos: agent

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from pivot_gym.configs import CONFIG_DIR
 
 __all__ = ["ALGOS", "TrainConfig", "algo_class", "linear_schedule", "load_train_config"]
 
@@ -31,7 +32,6 @@ UNSUPPORTED_ZOO_KEYS = {
     "noise_std",
     "monitor_kwargs",
 }
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
 
 
 def algo_class(algo: str) -> type:

@@ -118,10 +118,10 @@ def run_trial(params: dict[str, Any], trial: dict[str, Any], trial_dir: str, thr
     import torch
 
     torch.set_num_threads(threads)
-    from agents.artifacts import load_trained
-    from agents.config import load_train_config
-    from agents.evaluate import CONDITIONS, rollout, summarize
-    from agents.train import train
+    from pivot_gym.agents.artifacts import load_trained
+    from pivot_gym.agents.config import load_train_config
+    from pivot_gym.agents.evaluate import CONDITIONS, rollout, summarize
+    from pivot_gym.agents.train import train
 
     out = Path(trial_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -250,7 +250,7 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 130
-    from agents.sweep_report import aggregate, write_report
+    from pivot_gym.agents.sweep_report import aggregate, write_report
 
     rows = aggregate(res["metrics"])
     md = write_report(rows, out)

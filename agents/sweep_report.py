@@ -8,8 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from pivot_gym.io import write_csv, write_json, write_text
-from pivot_gym.report import markdown_table
+from pivot_gym.io import markdown_table, write_csv, write_json, write_text
 
 __all__ = ["aggregate", "load_metrics", "t_quantile_975", "write_report"]
 

@@ -15,8 +15,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from agents.artifacts import INFO_FILE, save_artifacts
-from agents.config import ALGOS, TrainConfig, algo_class, load_train_config
+from pivot_gym.agents.artifacts import INFO_FILE, save_artifacts
+from pivot_gym.agents.config import ALGOS, TrainConfig, algo_class, load_train_config
+
 from pivot_gym.io import write_json
 
 __all__ = ["main", "train"]

@@ -5,12 +5,12 @@ Controllers are pure logic over parameter dataclasses (``initial_state`` / ``upd
 agents wrap them for PivotEnv-v0 observations. See docs/baselines.md.
 """
 
-from baselines.adaptive import AdaptiveController, AdaptiveParams
-from baselines.agents import AGENT_NAMES, ControllerAgent, make_agent
-from baselines.config import load_config
-from baselines.constant import ConstantForceController, ConstantForceParams
-from baselines.known import KnownPlant
-from baselines.model_free import ModelFreeController, ModelFreeParams
+from pivot_gym.baselines.adaptive import AdaptiveController, AdaptiveParams
+from pivot_gym.baselines.agents import AGENT_NAMES, ControllerAgent, make_agent
+from pivot_gym.baselines.config import load_config
+from pivot_gym.baselines.constant import ConstantForceController, ConstantForceParams
+from pivot_gym.baselines.known import KnownPlant
+from pivot_gym.baselines.model_free import ModelFreeController, ModelFreeParams
 
 __all__ = [
     "AGENT_NAMES",

@@ -27,8 +27,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from baselines.known import KnownPlant
+from pivot_gym.baselines.known import KnownPlant
 
 __all__ = ["HB_MODELS", "STATE_FIELDS", "AdaptiveController", "AdaptiveParams", "model_parameters"]
 
@@ -176,10 +175,7 @@ class AdaptiveController:
         if self.params.model == "simpl":
             c2 = np.zeros_like(b)
         else:
-            c2 = (
-                _load_ratio(self.known, 1.0, np.asarray(theta, dtype=float), np.asarray(force, dtype=float))
-                ** 2
-            )
+            c2 = _load_ratio(self.known, 1.0, np.asarray(theta, dtype=float), np.asarray(force, dtype=float)) ** 2
         disc = 4.0 * b * b - c2
         ok = (b < 0) & (disc > 0)
         return np.where(ok, 1.0 / np.sqrt(np.where(ok, disc, 1.0)), np.nan)

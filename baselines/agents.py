@@ -28,12 +28,12 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from pivot_gym.baselines.adaptive import AdaptiveController, AdaptiveParams
+from pivot_gym.baselines.config import load_config
+from pivot_gym.baselines.constant import ConstantForceController, ConstantForceParams
+from pivot_gym.baselines.known import KnownPlant
+from pivot_gym.baselines.model_free import ModelFreeController, ModelFreeParams
 
-from baselines.adaptive import AdaptiveController, AdaptiveParams
-from baselines.config import load_config
-from baselines.constant import ConstantForceController, ConstantForceParams
-from baselines.known import KnownPlant
-from baselines.model_free import ModelFreeController, ModelFreeParams
 from pivot_gym.spaces import (
     DEFAULT_CONTROL_PERIOD,
     DEFAULT_FORCE_LIMIT,
@@ -103,8 +103,7 @@ class ControllerAgent:
     def __repr__(self) -> str:
         tag = ", privileged" if self.privileged else ""
         return (
-            f"ControllerAgent({self.name}{tag}, control_period={self.control_period}, "
-            f"force_limit={self.force_limit})"
+            f"ControllerAgent({self.name}{tag}, control_period={self.control_period}, force_limit={self.force_limit})"
         )
 
     def predict(
@@ -140,9 +139,7 @@ class ControllerAgent:
         else:
             zero = np.zeros(n)
             ref = (obs[:, _GOAL], zero, zero)
-        force, new_state = self.controller.update(
-            cur, obs[:, _TIME], theta, obs[:, _OM], *ref, self.control_period
-        )
+        force, new_state = self.controller.update(cur, obs[:, _TIME], theta, obs[:, _OM], *ref, self.control_period)
         action = force_to_action(force, self.force_limit, self.normalized_action).astype(np.float32)
         action = action.reshape(n, 1)
         return (action[0] if single else action), new_state
@@ -225,9 +222,7 @@ def model_free_agent(
     settings = _env_settings(info, **env_settings)
     p = params if params is not None else load_config("model_free").controller
     ctrl = ModelFreeController(_with_limit(p, settings["force_limit"]))
-    return ControllerAgent(
-        ctrl, name="model-free", reference="tracking" if p.reference else "goal", **settings
-    )
+    return ControllerAgent(ctrl, name="model-free", reference="tracking" if p.reference else "goal", **settings)
 
 
 def model_free_noref_agent(

@@ -20,9 +20,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
-from baselines.adaptive import AdaptiveParams
-from baselines.constant import ConstantForceParams
-from baselines.model_free import ModelFreeParams
+from pivot_gym.baselines.adaptive import AdaptiveParams
+from pivot_gym.baselines.constant import ConstantForceParams
+from pivot_gym.baselines.model_free import ModelFreeParams
+from pivot_gym.configs import CONFIG_DIR as BASE_CONFIG_DIR
 
 __all__ = [
     "CONFIG_DIR",
@@ -35,7 +36,7 @@ __all__ = [
 ]
 
 # configs/baselines/ at the repository root (the project is installed editable).
-CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs" / "baselines"
+CONFIG_DIR = BASE_CONFIG_DIR / "baselines"
 
 KINDS: dict[str, type] = {
     "adaptive": AdaptiveParams,

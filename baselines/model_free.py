@@ -76,9 +76,7 @@ class ModelFreeController:
         p = self.params
         return (p.rho_0 - p.rho_inf) * np.exp(-p.decay * np.asarray(t, dtype=float)) + p.rho_inf
 
-    def error(
-        self, theta: np.ndarray, omega: np.ndarray, theta_ref: np.ndarray, omega_ref: np.ndarray
-    ) -> np.ndarray:
+    def error(self, theta: np.ndarray, omega: np.ndarray, theta_ref: np.ndarray, omega_ref: np.ndarray) -> np.ndarray:
         """s of (4.8) or e of (4.18), rad/s."""
         p = self.params
         if p.reference:

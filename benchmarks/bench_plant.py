@@ -66,9 +66,7 @@ def _plant_step(n: int, model: str, substeps: int):
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seconds", type=float, default=1.0, help="measuring time per figure")
     args = parser.parse_args(argv)
     print(f"{'case':<46} {'substeps/s':>14} {'reference/s':>14} {'ratio':>7}")

@@ -12,13 +12,17 @@ import sys
 # name -> (module with main(argv) -> int, extras that provide its dependencies, summary)
 COMMANDS: dict[str, tuple[str, str, str]] = {
     "reproduce": (
-        "pivot_gym.reproduce_all",
+        "pivot_gym.experiments.reproduce",
         "plots, baselines",
         "reproduce the thesis's figures and numbers (ch. 3 and 5)",
     ),
-    "train": ("agents.train", "rl", "train PPO or SAC on PivotEnv-v0"),
-    "benchmark": ("agents.benchmark", "rl, baselines, plots", "evaluate every agent and write the benchmark table"),
-    "sweep": ("agents.sweep", "ray", "run a training/benchmark grid on Ray"),
+    "train": ("pivot_gym.agents.train", "rl", "train PPO or SAC on PivotEnv-v0"),
+    "benchmark": (
+        "pivot_gym.agents.benchmark",
+        "rl, baselines, plots",
+        "evaluate every agent and write the benchmark table",
+    ),
+    "sweep": ("pivot_gym.agents.sweep", "ray", "run a training/benchmark grid on Ray"),
 }
 
 # Import names that belong to an optional extra, for the hint.

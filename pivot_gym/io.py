@@ -1,18 +1,34 @@
-"""Atomic file output: a reader never sees a half-written result, and an interrupted run
-leaves the previous file intact (write to a temporary file beside it, then rename)."""
+"""Result output: atomic files (text, JSON, CSV) and Markdown tables.
+
+A reader never sees a half-written result, and an interrupted run leaves the previous file intact
+(write to a temporary file beside it, then rename). Files get the permissions of a plain ``open``
+(0666 less the umask), not the 0600 of a temporary file.
+"""
 
 from __future__ import annotations
 
 import csv
 import io
 import json
+import math
 import os
 import tempfile
-from collections.abc import Callable, Iterable, Mapping
+import threading
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_write", "write_csv", "write_json", "write_text"]
+__all__ = ["atomic_write", "format_value", "markdown_table", "write_csv", "write_json", "write_text"]
+
+_UMASK_LOCK = threading.Lock()
+
+
+def _umask() -> int:
+    # os.umask can only be read by setting it; the lock keeps two writers from racing on it.
+    with _UMASK_LOCK:
+        mask = os.umask(0o022)
+        os.umask(mask)
+    return mask
 
 
 def atomic_write(path: str | os.PathLike, writer: Callable[[str], None]) -> Path:
@@ -23,6 +39,7 @@ def atomic_write(path: str | os.PathLike, writer: Callable[[str], None]) -> Path
     os.close(fd)
     try:
         writer(tmp)
+        os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, target)
     except BaseException:
         if os.path.exists(tmp):
@@ -55,3 +72,43 @@ def write_csv(path: str | os.PathLike, rows: Iterable[Mapping[str, Any]]) -> Pat
     writer.writeheader()
     writer.writerows(rows)
     return write_text(path, buf.getvalue())
+
+
+def format_value(value: Any, digits: int = 4) -> str:
+    if isinstance(value, bool) or value is None:
+        return str(value)
+    if isinstance(value, int):
+        return str(value)
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        return str(value)
+    if math.isnan(x):
+        return "nan"
+    if math.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    if x != 0 and (abs(x) < 10 ** -(digits - 1) or abs(x) >= 10**6):
+        return f"{x:.{digits - 1}e}"
+    return (
+        f"{x:.{digits}g}"
+        if abs(x) < 1
+        else f"{x:.{max(digits - len(str(int(abs(x)))), 0) + 1}f}".rstrip("0").rstrip(".")
+    )
+
+
+def markdown_table(
+    rows: Sequence[Mapping[str, Any]],
+    columns: Sequence[str] | None = None,
+    headers: Mapping[str, str] | None = None,
+) -> str:
+    """GitHub-flavoured Markdown table of ``rows`` (missing cells are blank)."""
+    if columns is None:
+        columns = []
+        for row in rows:
+            columns.extend(k for k in row if k not in columns)
+    headers = headers or {}
+    head = [headers.get(c, c) for c in columns]
+    body = [[format_value(row.get(c, "")) if row.get(c, "") != "" else "" for c in columns] for row in rows]
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in columns) + "|"]
+    lines += ["| " + " | ".join(r) + " |" for r in body]
+    return "\n".join(lines)

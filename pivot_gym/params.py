@@ -110,9 +110,7 @@ class PlantParams:
     def as_vector(self) -> np.ndarray:
         """Flat float64 vector in PARAM_VECTOR_FIELDS order, as the kernels take it."""
         o, c = self.obj, self.contact
-        return np.array(
-            [o.mass, o.l_center, o.inertia, o.gravity, c.mu, c.mu_tors, c.gamma], dtype=np.float64
-        )
+        return np.array([o.mass, o.l_center, o.inertia, o.gravity, c.mu, c.mu_tors, c.gamma], dtype=np.float64)
 
     def with_mu_tors(self, mu_tors: float) -> PlantParams:
         return PlantParams(self.obj, ContactParams(self.contact.mu, mu_tors, self.contact.gamma))

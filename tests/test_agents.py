@@ -8,13 +8,12 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
+from pivot_gym.agents.artifacts import load_trained
+from pivot_gym.agents.benchmark import run_benchmark
+from pivot_gym.agents.config import load_train_config
+from pivot_gym.agents.evaluate import CONDITIONS, episode_options
+from pivot_gym.agents.train import train
 from stable_baselines3.common.callbacks import BaseCallback
-
-from agents.artifacts import load_trained
-from agents.benchmark import run_benchmark
-from agents.config import load_train_config
-from agents.evaluate import CONDITIONS, episode_options
-from agents.train import train
 
 TINY = {
     "ppo": """PivotEnv-v0:

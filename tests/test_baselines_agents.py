@@ -6,10 +6,10 @@ import math
 
 import numpy as np
 import pytest
+from pivot_gym.baselines.agents import AGENT_NAMES, ControllerAgent, make_agent, oracle_agent
+from pivot_gym.baselines.known import KnownPlant
+from pivot_gym.experiments.simulate import simulate
 
-from baselines.agents import AGENT_NAMES, ControllerAgent, make_agent, oracle_agent
-from baselines.known import KnownPlant
-from baselines.simulate import simulate
 from pivot_gym.params import THESIS_TABLE_3_1
 from pivot_gym.reference import Reference
 from pivot_gym.spaces import OBS_INDEX, action_to_force

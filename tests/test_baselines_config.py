@@ -5,10 +5,9 @@ from __future__ import annotations
 import textwrap
 
 import pytest
-
-from baselines.adaptive import AdaptiveParams
-from baselines.config import CONFIG_DIR, ConfigError, from_mapping, load_config
-from baselines.model_free import ModelFreeParams
+from pivot_gym.baselines.adaptive import AdaptiveParams
+from pivot_gym.baselines.config import CONFIG_DIR, ConfigError, from_mapping, load_config
+from pivot_gym.baselines.model_free import ModelFreeParams
 
 GOOD = """
 kind: adaptive
@@ -110,9 +109,7 @@ def test_from_mapping_is_strict_for_model_free():
     with pytest.raises(ConfigError, match="reference: expected true/false"):
         from_mapping(ModelFreeParams, data, source="x.yaml", section="controller")
     with pytest.raises(ConfigError, match="M must lie in"):
-        from_mapping(
-            ModelFreeParams, {**data, "reference": True, "M": 2}, source="x.yaml", section="controller"
-        )
+        from_mapping(ModelFreeParams, {**data, "reference": True, "M": 2}, source="x.yaml", section="controller")
 
 
 def test_missing_file_names_known_configs():

@@ -11,8 +11,7 @@ import math
 
 import numpy as np
 import pytest
-
-from baselines.reproduce import RATES, SECTIONS, Rate, run_chapter5, run_section
+from pivot_gym.experiments.chapter5 import RATES, SECTIONS, Rate, run_chapter5, run_section
 
 SEC = {s.key: s for s in SECTIONS}
 ADAPTIVE_DT = Rate("converged", 5e-4, 1)
@@ -136,6 +135,4 @@ def test_run_chapter5_fast_writes_table_rows_and_figures(tmp_path):
     assert set(row) == {"section", "plant", "rate", "metric", "ours", "thesis"}
     assert (tmp_path / "chapter5.md").is_file() and (tmp_path / "chapter5_rows.csv").is_file()
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
-    assert (
-        "fig_5_1_reference.png" in pngs and "sec_5_3_1_env.png" in pngs and len(pngs) == 1 + 2 * len(SECTIONS)
-    )
+    assert "fig_5_1_reference.png" in pngs and "sec_5_3_1_env.png" in pngs and len(pngs) == 1 + 2 * len(SECTIONS)

@@ -22,8 +22,8 @@ def test_unknown_command_is_an_error_naming_it(capsys):
 def test_missing_extra_gives_a_one_line_hint(monkeypatch, capsys):
     # Simulate an install without stable-baselines3: importing it fails inside the subcommand.
     monkeypatch.setitem(sys.modules, "stable_baselines3", None)
-    monkeypatch.delitem(sys.modules, "agents.train", raising=False)
-    monkeypatch.delitem(sys.modules, "agents.config", raising=False)
+    monkeypatch.delitem(sys.modules, "pivot_gym.agents.train", raising=False)
+    monkeypatch.delitem(sys.modules, "pivot_gym.agents.config", raising=False)
     code = cli.main(["train", "--algo", "ppo", "--timesteps", "1"])
     err = capsys.readouterr().err
     assert code == 1

@@ -82,9 +82,7 @@ def test_rotational_friction_respects_the_limit_surface_capacity(params, state, 
     f_ext=st.floats(-5, 5),
     tau_ext=st.floats(-0.5, 0.5),
 )
-def test_resting_object_under_a_load_inside_the_surface_stays_at_rest(
-    params, theta, fn, dt, model, f_ext, tau_ext
-):
+def test_resting_object_under_a_load_inside_the_surface_stays_at_rest(params, theta, fn, dt, model, f_ext, tau_ext):
     o, c = params.obj, params.contact
     f_load = -o.mass * o.gravity + f_ext
     tau_load = -o.mass * o.gravity * o.l_center * math.cos(theta) + tau_ext
@@ -136,9 +134,7 @@ def test_zero_normal_force_is_free_fall(params, state, dt, model):
     res = step(params, state, 0.0, dt, model=model)
     w = state[2] - dt * o.gravity * o.l_center * math.cos(state[0]) * o.mass / o.inertia
     vy = state[3] - dt * o.gravity
-    np.testing.assert_allclose(
-        res.state, [state[0] + dt * w, state[1] + dt * vy, w, vy], rtol=1e-12, atol=1e-15
-    )
+    np.testing.assert_allclose(res.state, [state[0] + dt * w, state[1] + dt * vy, w, vy], rtol=1e-12, atol=1e-15)
     np.testing.assert_array_equal(res.friction, [0.0, 0.0])
 
 

@@ -4,10 +4,10 @@ import math
 
 import numpy as np
 import pytest
+from pivot_gym.experiments.chapter3 import convergence_table, run_chapter3
+from pivot_gym.experiments.scenarios import SCENARIOS, Piecewise, simulate
 
 from pivot_gym.plant import MODELS
-from pivot_gym.reproduce import convergence_table, run_chapter3
-from pivot_gym.scenarios import SCENARIOS, Piecewise, simulate
 
 
 @pytest.mark.parametrize("model", MODELS)

@@ -1,15 +1,16 @@
 """``pivot-gym reproduce``: the thesis's chapter 3 (open-loop plants) and chapter 5
-(closed-loop controllers, from the ``baselines`` package) in one command."""
+(closed-loop controllers) in one command."""
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import time
 from pathlib import Path
 
+from pivot_gym.experiments.chapter3 import run_chapter3
+from pivot_gym.experiments.chapter5 import run_chapter5
+
 from pivot_gym.io import write_text
-from pivot_gym.reproduce import run_chapter3
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -24,10 +25,7 @@ def main(argv: list[str] | None = None) -> int:
     if 3 in args.chapters:
         parts.append(run_chapter3(args.out, plots=not args.no_plots)["markdown"])
     if 5 in args.chapters:
-        # The controllers live in the `baselines` package, above pivot_gym in the dependency
-        # order; only this top-level command reaches up to it.
-        ch5 = importlib.import_module("baselines.reproduce")
-        parts.append(ch5.run_chapter5(args.out, fast=args.fast, plots=not args.no_plots)["markdown"])
+        parts.append(run_chapter5(args.out, fast=args.fast, plots=not args.no_plots)["markdown"])
     report = "\n".join(parts)
     write_text(args.out / "REPORT.md", report)
     print(report)

@@ -9,7 +9,7 @@ Every section runs at two controller rates:
 For section 5.4.1 a ``fine`` rate (2.5e-5 s) is added: the model-free law on the Table 5.3
 object is at the edge of discrete-time stability at 1e-4 s (see docs/baselines.md). The table
 puts our numbers beside what the thesis states; figures comparable to Figs. 5.1-5.21 are
-written per section and rate. ``python -m baselines.reproduce --out DIR`` runs it standalone;
+written per section and rate. ``python -m pivot_gym.experiments.chapter5 --out DIR`` runs it standalone;
 ``pivot-gym reproduce`` runs it after chapter 3.
 """
 
@@ -24,16 +24,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pivot_gym.baselines.adaptive import AdaptiveController, model_parameters
+from pivot_gym.baselines.config import load_config
+from pivot_gym.baselines.known import KnownPlant
+from pivot_gym.baselines.model_free import ModelFreeController
+from pivot_gym.experiments.simulate import Trajectory, simulate
 
-from baselines.adaptive import AdaptiveController, model_parameters
-from baselines.config import load_config
-from baselines.known import KnownPlant
-from baselines.model_free import ModelFreeController
-from baselines.simulate import Trajectory, simulate
-from pivot_gym.io import write_csv, write_text
+from pivot_gym.io import markdown_table, write_csv, write_text
 from pivot_gym.params import MU_TORS_THESIS_MISMATCH, THESIS_TABLE_3_1, THESIS_TABLE_5_3, PlantParams
 from pivot_gym.reference import Reference
-from pivot_gym.report import markdown_table
 from pivot_gym.spaces import DEFAULT_CONTROL_PERIOD, DEFAULT_SUBSTEPS
 
 __all__ = [
@@ -489,9 +488,7 @@ def _plot(runs: list[Run], out: Path) -> None:
     ax.set_xlabel("t [s]")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="center right", fontsize=8)
-    ax.set_title(
-        f"Fig. 5.1: reference (move_time {ref.move_time:g} s, lambda0 {ref.lambda0:g} rad/s)", fontsize=9
-    )
+    ax.set_title(f"Fig. 5.1: reference (move_time {ref.move_time:g} s, lambda0 {ref.lambda0:g} rad/s)", fontsize=9)
     save(fig, "fig_5_1_reference.png")
 
     groups: dict[tuple[str, str], list[Run]] = {}
@@ -571,10 +568,7 @@ def alpha_b_sweep(
         rows.append(
             {
                 "alpha_b": value,
-                **{
-                    k: m[k]
-                    for k in ("final_error_deg", "final_y_mm", "mu_hat_final", "t_mu_2pct_s", "t_mu_0.5pct_s")
-                },
+                **{k: m[k] for k in ("final_error_deg", "final_y_mm", "mu_hat_final", "t_mu_2pct_s", "t_mu_0.5pct_s")},
             }
         )
     return rows
@@ -608,7 +602,7 @@ def step_convergence(dts: tuple[float, ...] = (5e-4, 2e-4, 1e-4, 5e-5, 2.5e-5)) 
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m baselines.reproduce", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m pivot_gym.experiments.chapter5", description=__doc__)
     parser.add_argument("--out", type=Path, default=Path("results/reproduce"), help="output folder")
     parser.add_argument("--fast", action="store_true", help="design rows at a 5e-4 s step (quick look)")
     parser.add_argument("--no-plots", action="store_true", help="table only (no matplotlib needed)")

@@ -8,12 +8,11 @@ import math
 from pathlib import Path
 
 import numpy as np
+from pivot_gym.experiments.scenarios import SCENARIOS, Trajectory, simulate
 
 from pivot_gym.contact import normalized_load
-from pivot_gym.io import write_csv, write_json, write_text
+from pivot_gym.io import markdown_table, write_csv, write_json, write_text
 from pivot_gym.plant import MODELS
-from pivot_gym.report import markdown_table
-from pivot_gym.scenarios import SCENARIOS, Trajectory, simulate
 
 __all__ = ["THESIS_CH3", "convergence_table", "main", "run_chapter3"]
 
@@ -44,11 +43,7 @@ def convergence_table(dts: tuple[float, ...] = (5e-3, 1e-3, 1e-4, 5e-5)) -> list
             for dt in dts:
                 row = runs[dt]
                 d_angle = row["final_angle_deg"] - ref["final_angle_deg"]
-                d_y = (
-                    0.0
-                    if ref["y_total_mm"] == 0
-                    else (row["y_total_mm"] - ref["y_total_mm"]) / ref["y_total_mm"]
-                )
+                d_y = 0.0 if ref["y_total_mm"] == 0 else (row["y_total_mm"] - ref["y_total_mm"]) / ref["y_total_mm"]
                 rows.append({**row, "d_angle_deg": d_angle, "d_y_rel_pct": 100 * d_y})
     return rows
 
@@ -131,9 +126,7 @@ def _plot_chapter3(trs: dict[tuple[str, str], Trajectory], out: Path) -> None:
     for name, fig_no in (("const_20N", "3_6"), ("const_15N", "3_7")):
         sc = trs[(name, "combined")].scenario
         o, c = sc.params.obj, sc.params.contact
-        fp, tp = normalized_load(
-            -o.weight, o.gravity_torque(sc.theta_0), sc.normal_force, c.mu, c.mu_tors, c.gamma
-        )
+        fp, tp = normalized_load(-o.weight, o.gravity_torque(sc.theta_0), sc.normal_force, c.mu, c.mu_tors, c.gamma)
         fig, ax = plt.subplots(figsize=(4.5, 4.5))
         phi = np.linspace(0, 2 * np.pi, 400)
         ax.plot(np.cos(phi), np.sin(phi), "k-", label="limit surface")
