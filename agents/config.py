@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+
 from pivot_gym.configs import CONFIG_DIR
 
 __all__ = ["ALGOS", "TrainConfig", "algo_class", "linear_schedule", "load_train_config"]

@@ -27,12 +27,15 @@ from typing import Any
 
 import yaml
 
+from pivot_gym.argparsing import HelpFormatter
+from pivot_gym.configs import CONFIG_DIR
 from pivot_gym.io import write_json
 
-__all__ = ["SweepSpec", "expand_grid", "load_sweep", "main", "run_sweep", "run_trial"]
+__all__ = ["SweepSpec", "expand_grid", "load_sweep", "main", "resolve_sweep_file", "run_sweep", "run_trial"]
 
 GRID_KEYS = {"algo", "seed", "mu_tors_range", "control_period", "hyperparams"}
 TOP_KEYS = {"name", "out", "grid", "trial", "resources"}
+SWEEP_DIR = CONFIG_DIR / "sweeps"
 TRIAL_KEYS = {"timesteps", "eval_episodes", "eval_conditions", "eval_seed", "config_dir", "episode_seconds"}
 THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS")
 
@@ -48,6 +51,18 @@ class SweepSpec:
 
 def _fail(path: Path, msg: str) -> None:
     raise ValueError(f"{path}: {msg}")
+
+
+def resolve_sweep_file(name_or_path: str | Path) -> Path:
+    """A sweep file by path, or by the name of a packaged one (``small`` -> configs/sweeps/small.yaml)."""
+    path = Path(name_or_path)
+    if path.is_file():
+        return path
+    packaged = SWEEP_DIR / f"{name_or_path}.yaml"
+    if packaged.is_file():
+        return packaged
+    names = sorted(p.stem for p in SWEEP_DIR.glob("*.yaml"))
+    raise FileNotFoundError(f"no sweep file {str(name_or_path)!r} (a path, or a packaged name: {names})")
 
 
 def load_sweep(path: str | Path) -> SweepSpec:
@@ -225,10 +240,18 @@ def run_sweep(
 
 
 def main(argv: list[str] | None = None) -> int:
+    packaged = sorted(p.stem for p in SWEEP_DIR.glob("*.yaml"))
     parser = argparse.ArgumentParser(
-        prog="pivot-gym sweep", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+        prog="pivot-gym sweep",
+        description="Train and evaluate a grid (algorithm, seeds, mu_tors range, control period, hyperparameters) "
+        "as one Ray task per grid point; a rerun skips the finished trials and runs only the rest.",
+        formatter_class=HelpFormatter,
     )
-    parser.add_argument("--config", type=Path, required=True, help="sweep file, e.g. configs/sweeps/small.yaml")
+    parser.add_argument(
+        "--config",
+        required=True,
+        help=f"sweep file: a path, or the name of a packaged one ({', '.join(packaged)})",
+    )
     parser.add_argument(
         "--address",
         default=None,
@@ -238,7 +261,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=None, help="sweep directory (default: the file's 'out')")
     parser.add_argument("--max-parallel", type=int, default=None, help="local instance: CPUs to use")
     args = parser.parse_args(argv)
-    spec = load_sweep(args.config)
+    try:
+        config_file = resolve_sweep_file(args.config)
+    except FileNotFoundError as exc:
+        parser.error(str(exc))  # exits 2
+    spec = load_sweep(config_file)
     out = Path(args.out or spec.out)
     try:
         res = run_sweep(spec, args.address, args.out, args.max_parallel)

@@ -17,7 +17,7 @@ from typing import Any
 
 from pivot_gym.agents.artifacts import INFO_FILE, save_artifacts
 from pivot_gym.agents.config import ALGOS, TrainConfig, algo_class, load_train_config
-
+from pivot_gym.argparsing import HelpFormatter
 from pivot_gym.io import write_json
 
 __all__ = ["main", "train"]
@@ -181,19 +181,27 @@ def train(
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="pivot-gym train", description=__doc__)
-    parser.add_argument("--algo", required=True, choices=ALGOS)
-    parser.add_argument("--config", type=Path, default=None, help="rl-zoo3-format YAML (default configs/<algo>.yml)")
+    parser = argparse.ArgumentParser(
+        prog="pivot-gym train",
+        description="Train PPO or SAC (stable-baselines3) on PivotEnv-v0: VecNormalize statistics saved with the "
+        "model, periodic evaluation with success rate, tensorboard logs, atomic checkpoints; Ctrl-C saves the "
+        "current model before exiting.",
+        formatter_class=HelpFormatter,
+    )
+    parser.add_argument("--algo", required=True, choices=ALGOS, help="algorithm")
+    parser.add_argument(
+        "--config", type=Path, default=None, help="rl-zoo3-format YAML (default: the packaged configs/<algo>.yml)"
+    )
     parser.add_argument("--env", default="PivotEnv-v0", help="env id (the YAML section to read)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--timesteps", type=int, default=None, help="override n_timesteps of the config")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the envs, the policy and the evaluation")
+    parser.add_argument("--timesteps", type=int, default=None, help="env steps (default: n_timesteps of the config)")
     parser.add_argument("--out", type=Path, default=None, help="run directory (default runs/<algo>_seed<seed>)")
     parser.add_argument("--eval-freq", type=int, default=20_000, help="env steps between evaluations (0: none)")
-    parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument("--eval-episodes", type=int, default=10, help="episodes per evaluation")
     parser.add_argument("--checkpoint-freq", type=int, default=50_000, help="env steps between checkpoints (0: none)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-    parser.add_argument("-v", "--verbose", type=int, default=0)
+    parser.add_argument("-v", "--verbose", type=int, default=0, choices=(0, 1, 2), help="SB3 verbosity")
     args = parser.parse_args(argv)
     cfg = load_train_config(args.algo, args.config, args.env)
     out = args.out or Path("runs") / f"{args.algo}_seed{args.seed}"

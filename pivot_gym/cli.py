@@ -1,79 +1,103 @@
-"""``pivot-gym`` console script: a thin dispatcher over subcommand modules.
+"""``pivot-gym`` console script (also ``python -m pivot_gym``): a thin dispatcher over subcommands.
 
-Each subcommand's module is imported only when it runs, so a light install (no torch/SB3)
-still runs ``reproduce``; a missing extra gives a one-line hint instead of a traceback.
+Each subcommand's module is imported only when it runs, so a light install (no torch/SB3) still
+runs what needs no extra, and a missing extra gives a one-line hint naming the extras the command
+needs instead of a traceback. Each subcommand parses its own options (``pivot-gym COMMAND --help``).
 """
 
 from __future__ import annotations
 
+import argparse
+import difflib
 import importlib
 import sys
+from dataclasses import dataclass
 
-# name -> (module with main(argv) -> int, extras that provide its dependencies, summary)
-COMMANDS: dict[str, tuple[str, str, str]] = {
-    "reproduce": (
-        "pivot_gym.experiments.reproduce",
-        "plots, baselines",
-        "reproduce the thesis's figures and numbers (ch. 3 and 5)",
+__all__ = ["COMMANDS", "Command", "main"]
+
+
+@dataclass(frozen=True)
+class Command:
+    """A subcommand: the module whose ``main(argv) -> int`` runs it and the extras it needs."""
+
+    module: str
+    extras: tuple[str, ...]
+    summary: str
+
+
+COMMANDS: dict[str, Command] = {
+    "benchmark": Command(
+        "pivot_gym.agents.benchmark", ("rl", "plots"), "evaluate every agent on the same episodes, write the table"
     ),
-    "train": ("pivot_gym.agents.train", "rl", "train PPO or SAC on PivotEnv-v0"),
-    "benchmark": (
-        "pivot_gym.agents.benchmark",
-        "rl, baselines, plots",
-        "evaluate every agent and write the benchmark table",
+    "reproduce": Command(
+        "pivot_gym.experiments.reproduce", ("baselines", "plots"), "reproduce the thesis's figures and numbers"
     ),
-    "sweep": ("pivot_gym.agents.sweep", "ray", "run a training/benchmark grid on Ray"),
+    "train": Command("pivot_gym.agents.train", ("rl",), "train PPO or SAC on PivotEnv-v0"),
+    "sweep": Command("pivot_gym.agents.sweep", ("ray",), "run a training/evaluation grid on Ray"),
 }
 
-# Import names that belong to an optional extra, for the hint.
-_EXTRA_OF_MODULE = {
-    "matplotlib": "plots",
-    "yaml": "baselines",
-    "stable_baselines3": "rl",
-    "torch": "rl",
-    "tqdm": "rl",
-    "rich": "rl",
-    "tensorboard": "rl",
-    "ray": "ray",
+# The import names each extra provides (pyproject.toml [project.optional-dependencies]).
+EXTRA_PROVIDES: dict[str, frozenset[str]] = {
+    "plots": frozenset({"matplotlib"}),
+    "baselines": frozenset({"yaml"}),
+    "rl": frozenset({"stable_baselines3", "torch", "yaml", "tqdm", "rich", "tensorboard"}),
+    "ray": frozenset({"ray", "stable_baselines3", "torch", "yaml", "tqdm", "rich", "tensorboard"}),
 }
 
 
-def _usage() -> str:
-    lines = ["usage: pivot-gym <command> [options]", "", "commands:"]
-    lines += [f"  {name:<10} {summary} (extra: {extra})" for name, (_, extra, summary) in COMMANDS.items()]
-    lines += ["", "Run 'pivot-gym <command> --help' for a command's options."]
-    return "\n".join(lines)
+def _parser() -> argparse.ArgumentParser:
+    from pivot_gym import __version__
+
+    width = max(map(len, COMMANDS))
+    listing = "\n".join(
+        f"  {name:<{width}}  {cmd.summary} (extras: {', '.join(cmd.extras)})" for name, cmd in COMMANDS.items()
+    )
+    parser = argparse.ArgumentParser(
+        prog="pivot-gym",
+        description="In-hand pivoting: the PivotEnv-v0 benchmark, the thesis's reproduction, training and sweeps.",
+        epilog=f"commands:\n{listing}\n\nRun 'pivot-gym COMMAND --help' for a command's options.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("-V", "--version", action="version", version=f"pivot-gym {__version__}")
+    parser.add_argument("command", metavar="COMMAND", help=f"one of: {', '.join(COMMANDS)}")
+    parser.add_argument("args", nargs=argparse.REMAINDER, metavar="...", help="the command's options")
+    return parser
+
+
+def missing_extra_hint(command: str, missing: str) -> str | None:
+    """The install hint for ``command`` when the import ``missing`` failed, or None if no extra has it."""
+    cmd = COMMANDS[command]
+    if not any(missing in EXTRA_PROVIDES[extra] for extra in cmd.extras):
+        return None
+    needs_torch = any(extra in ("rl", "ray") for extra in cmd.extras)
+    torch_first = "pip install torch==2.13.0 && " if needs_torch else ""
+    extras = ",".join(cmd.extras)
+    return (
+        f"pivot-gym {command}: needs the extra(s) {', '.join(repr(e) for e in cmd.extras)} ({missing} is not "
+        f"installed): {torch_first}pip install 'pivot-gym[{extras}]'"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else list(argv)
-    if not args or args[0] in ("-h", "--help"):
-        print(_usage())
+    parser = _parser()
+    if not args:
+        parser.print_help()
         return 0
-    if args[0] in ("-V", "--version"):
-        from pivot_gym import __version__
-
-        print(f"pivot-gym {__version__}")
-        return 0
-    name, rest = args[0], args[1:]
+    ns = parser.parse_args(args)  # --help / --version exit here
+    name = ns.command
     if name not in COMMANDS:
-        print(f"pivot-gym: unknown command {name!r}\n\n{_usage()}", file=sys.stderr)
-        return 2
-    module_name = COMMANDS[name][0]
+        close = difflib.get_close_matches(name, COMMANDS, n=1)
+        suggestion = f"; did you mean {close[0]!r}?" if close else ""
+        parser.error(f"unknown command {name!r}{suggestion} (choose from {', '.join(COMMANDS)})")  # exits 2
     try:
         # Import and run inside the guard: a subcommand may import an extra's package lazily.
-        return int(importlib.import_module(module_name).main(rest) or 0)
+        return int(importlib.import_module(COMMANDS[name].module).main(ns.args) or 0)
     except ModuleNotFoundError as exc:
-        missing = (exc.name or "").split(".")[0]
-        if missing not in _EXTRA_OF_MODULE:
+        hint = missing_extra_hint(name, (exc.name or "").split(".")[0])
+        if hint is None:
             raise
-        hint = _EXTRA_OF_MODULE[missing]
-        hint_cmd = "pip install torch==2.13.0 && " if hint == "rl" else ""
-        print(
-            f"pivot-gym {name}: needs the '{hint}' extra ({missing} is not installed): "
-            f"{hint_cmd}pip install 'pivot-gym[{hint}]'",
-            file=sys.stderr,
-        )
+        print(hint, file=sys.stderr)
         return 1
 
 

@@ -1,5 +1,7 @@
-"""The console-script dispatcher: usage, unknown commands, and the hint for a missing extra."""
+"""The console-script dispatcher: usage, unknown commands, help, ``python -m pivot_gym`` and the
+hint for a missing extra."""
 
+import subprocess
 import sys
 
 import pytest
@@ -14,30 +16,76 @@ def test_usage_lists_every_command(capsys):
         assert name in out
 
 
-def test_unknown_command_is_an_error_naming_it(capsys):
-    assert cli.main(["reproduse"]) == 2
-    assert "reproduse" in capsys.readouterr().err
-
-
-def test_missing_extra_gives_a_one_line_hint(monkeypatch, capsys):
-    # Simulate an install without stable-baselines3: importing it fails inside the subcommand.
-    monkeypatch.setitem(sys.modules, "stable_baselines3", None)
-    monkeypatch.delitem(sys.modules, "pivot_gym.agents.train", raising=False)
-    monkeypatch.delitem(sys.modules, "pivot_gym.agents.config", raising=False)
-    code = cli.main(["train", "--algo", "ppo", "--timesteps", "1"])
+def test_mistyped_command_exits_2_and_suggests_the_right_one(capsys):
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["reproduse"])
+    assert exc.value.code == 2
     err = capsys.readouterr().err
-    assert code == 1
-    assert "'rl' extra" in err and "pip install" in err
+    assert "'reproduse'" in err and "did you mean 'reproduce'?" in err
+
+
+def test_unrelated_unknown_command_lists_the_choices(capsys):
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["frobnicate"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "did you mean" not in err and all(name in err for name in cli.COMMANDS)
+
+
+@pytest.mark.parametrize(
+    ("command", "argv", "blocked", "extra"),
+    [
+        # An install without the rl extra: train fails at its first import of it (PyYAML or SB3).
+        ("train", ["--algo", "ppo", "--timesteps", "1"], ["stable_baselines3", "yaml"], "'rl'"),
+        ("sweep", ["--config", "small"], ["ray", "yaml"], "'ray'"),
+    ],
+)
+def test_missing_extra_hint_names_the_commands_extra(monkeypatch, capsys, command, argv, blocked, extra):
+    for name in blocked:
+        monkeypatch.setitem(sys.modules, name, None)
+    for name in list(sys.modules):
+        if name.startswith("pivot_gym.agents"):
+            monkeypatch.delitem(sys.modules, name)
+    assert cli.main([command, *argv]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert extra in err and "pip install" in err
+    assert "'baselines'" not in err
+
+
+def test_hint_is_only_for_modules_an_extra_provides():
+    assert cli.missing_extra_hint("train", "stable_baselines3") is not None
+    assert cli.missing_extra_hint("train", "some_typo_module") is None
+    assert "pivot-gym[ray]" in (cli.missing_extra_hint("sweep", "ray") or "")
 
 
 def test_version(capsys):
-    assert cli.main(["--version"]) == 0
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["--version"])
+    assert exc.value.code == 0
     assert capsys.readouterr().out.startswith("pivot-gym ")
 
 
-@pytest.mark.parametrize("command", ["reproduce", "train", "benchmark", "sweep"])
-def test_every_subcommand_has_help(command, capsys):
+@pytest.mark.parametrize("command", list(cli.COMMANDS))
+def test_every_subcommand_has_plain_help(command, capsys):
     with pytest.raises(SystemExit) as exc:
         cli.main([command, "--help"])
     assert exc.value.code == 0
-    assert "usage" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert out.startswith(f"usage: pivot-gym {command}")
+    # Docstring markup must not leak into the help text.
+    assert "``" not in out and ":func:" not in out and ":class:" not in out
+
+
+def test_help_shows_defaults_and_choices(capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["train", "--help"])
+    out = capsys.readouterr().out
+    assert "{ppo,sac}" in out and "(default: 0)" in out
+
+
+def test_python_dash_m_runs_the_cli(tmp_path):
+    res = subprocess.run(
+        [sys.executable, "-m", "pivot_gym", "--version"], capture_output=True, text=True, cwd=tmp_path, timeout=60
+    )
+    assert res.returncode == 0 and res.stdout.startswith("pivot-gym ")

@@ -1,6 +1,6 @@
 # A small grid: 2 algorithms x 2 seeds x 2 mu_tors randomization ranges, tiny budgets.
-#   pivot-gym sweep --config configs/sweeps/small.yaml              # local Ray instance
-#   pivot-gym sweep --config configs/sweeps/small.yaml --address auto  # an existing cluster
+#   pivot-gym sweep --config small                 # the packaged file, on a local Ray instance
+#   pivot-gym sweep --config small --address auto  # on an existing cluster
 name: small
 out: results/sweeps/small
 grid:
