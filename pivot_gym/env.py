@@ -231,11 +231,35 @@ class PivotEnv(gym.Env[np.ndarray, np.ndarray]):
             self._renderer.close()
             self._renderer = None
 
+    # ---- closed-loop hooks ------------------------------------------------------------------
+    def set_external_load(self, force: float, torque: float) -> None:
+        """Push on the object with an external force (N, along the grasp axis y) and torque (N*m,
+        about it) at the contact, for the disturbance scenarios of thesis Figs. 3.10/3.15.
+
+        Applied over every plant substep from the next :meth:`step` on, until changed; ``reset``
+        sets it back to zero. A non-finite or non-scalar value raises ``ValueError`` naming it.
+        """
+        for name, value in (("force", force), ("torque", torque)):
+            if np.ndim(value) != 0:
+                raise ValueError(f"PivotEnv.set_external_load: {name} must be a scalar, got {value!r}")
+        self._batch.set_external_load(force, torque)
+
+    @property
+    def external_load(self) -> np.ndarray:
+        """The external load [force N, torque N*m] that the next step applies, a copy."""
+        return self._batch.external[0].copy()
+
     # ---- inspection (tests, analysis, rendering) --------------------------------------------
     @property
     def plant_state(self) -> np.ndarray:
         """Full-precision plant state [theta, y, omega, v_y] (SI), a copy."""
         return self._batch.state[0].copy()
+
+    @property
+    def friction(self) -> np.ndarray:
+        """Total friction of both fingers [force N, torque N*m] over the last plant substep of the
+        last step (impulse / dt), a copy; zero right after reset. Not part of the observation."""
+        return self._batch.friction[0].copy()
 
     @property
     def plant_params(self) -> PlantParams:

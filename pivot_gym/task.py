@@ -143,11 +143,42 @@ def _check_param_value(base: PlantParams, name: str, value: float, where: str) -
 
 
 def _check_angle(name: str, value: float, where: str) -> None:
-    if not -_HALF_PI < value < _HALF_PI:
+    """theta_0 in [-pi/2, pi/2], theta_goal in (-pi/2, pi/2).
+
+    Inside the open interval gravity turns the object towards smaller angles (thesis assumption 4);
+    at +-pi/2 its torque vanishes, a valid start (section 3.2.2 starts at 90 deg) but never a goal,
+    which must also lie strictly below the start (checked where both are known).
+    """
+    if name == "theta_0":
+        if not -_HALF_PI <= value <= _HALF_PI:
+            raise ValueError(
+                f"{where}: theta_0 must lie in [-pi/2, pi/2] rad: inside, gravity turns the object towards "
+                f"smaller angles (thesis assumption 4), at +-pi/2 its torque is zero (section 3.2.2); got {value!r}"
+            )
+    elif not -_HALF_PI < value < _HALF_PI:
         raise ValueError(
             f"{where}: {name} must lie in (-pi/2, pi/2) rad, where gravity turns the object "
             f"towards smaller angles (thesis assumption 4); got {value!r}"
         )
+
+
+def _load_column(name: str, value: object, n: int) -> np.ndarray:
+    """One column of the external load as float64 (n,): a real scalar (every env) or shape (n,)."""
+    if isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"external {name} must be a real number, got {value!r}")
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise TypeError(f"external {name} must be a real number or an array of them, got {value!r}") from None
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    elif arr.shape != (n,):
+        raise ValueError(f"external {name} must be a scalar or have shape ({n},), got shape {arr.shape}")
+    bad = np.flatnonzero(~np.isfinite(arr))
+    if bad.size:
+        where = "" if n == 1 else f" (env {bad[0]})"
+        raise ValueError(f"external {name} must be finite, got {float(arr[bad[0]])!r}{where}")
+    return arr
 
 
 @dataclass(frozen=True)
@@ -426,9 +457,12 @@ class TaskBatch:
     """State of N envs and the batched operations on it: reset (sample), step, observe.
 
     Arrays (all float64 unless said): ``params`` (N, 7) in PARAM_VECTOR_FIELDS order, ``state``
-    (N, 4) plant state [theta, y, omega, v_y], ``force`` (N,) last applied force, ``episode``
-    (N, 4) [theta_0, theta_goal, max overshoot, step count], ``obs`` (N, 10) float32, ``out``
-    (N, 7) [reward, terminated, success, tracking error, slip y, force, overshoot] of the last step.
+    (N, 4) plant state [theta, y, omega, v_y], ``force`` (N,) last applied force, ``friction``
+    (N, 2) total friction [force N, torque N*m] of the last plant substep (0 after reset),
+    ``external`` (N, 2) external load [force N, torque N*m] at the contact (see
+    :meth:`set_external_load`), ``episode`` (N, 4) [theta_0, theta_goal, max overshoot, step
+    count], ``obs`` (N, 10) float32, ``out`` (N, 7) [reward, terminated, success, tracking error,
+    slip y, force, overshoot] of the last step.
     """
 
     def __init__(self, config: TaskConfig, num_envs: int) -> None:
@@ -441,7 +475,7 @@ class TaskBatch:
         self.state = np.zeros((n, 4))
         self._next_state = np.zeros((n, 4))
         self.friction = np.zeros((n, 2))
-        self._external = np.zeros((n, 2))
+        self.external = np.zeros((n, 2))
         self.force = np.zeros(n)
         self._actions = np.zeros(n)
         self.episode = np.zeros((n, 4))
@@ -524,7 +558,7 @@ class TaskBatch:
                     f"range {(g_lo, g_hi)} at least min_move = {min_move!r} rad below it; pin theta_goal too"
                 )
             goal = g_lo + (hi - g_lo) * draws[:, jg]
-        elif np.any(goal >= theta0):
+        if np.any(goal >= theta0):  # a pinned goal, or a drawn one with min_move = 0 at the range's edge
             bad = int(np.argmax(goal >= theta0))
             raise ValueError(
                 f"theta_goal ({goal[bad]!r} rad) must be below theta_0 ({theta0[bad]!r} rad): passive "
@@ -543,6 +577,8 @@ class TaskBatch:
         self.state[idx] = 0.0
         self.state[idx, 0] = values[:, n_p]
         self.force[idx] = 0.0
+        self.friction[idx] = 0.0
+        self.external[idx] = 0.0
         self.episode[idx, E_THETA0] = values[:, n_p]
         self.episode[idx, E_GOAL] = values[:, n_p + 1]
         self.episode[idx, E_MAX_OVER] = 0.0
@@ -582,6 +618,20 @@ class TaskBatch:
             "time": float(ep[E_STEPS]) * self.config.control_period,
         }
 
+    def set_external_load(self, force: object, torque: object) -> None:
+        """Set the external load on the object, applied over every plant substep from the next
+        :meth:`step` on until changed; :meth:`reset` zeroes it for the envs it resets.
+
+        ``force`` (N, along the grasp axis y) and ``torque`` (N*m, about it) act at the contact,
+        added to gravity's load as in :func:`pivot_gym.plant.step` (thesis Figs. 3.10/3.15 scenarios).
+        Each is a real scalar (every env) or an array of shape (N,). Both are validated before
+        anything changes; a non-finite value or a wrong shape raises naming it.
+        """
+        f = _load_column("force", force, self.n)
+        tau = _load_column("torque", torque, self.n)
+        self.external[:, 0] = f
+        self.external[:, 1] = tau
+
     # ---- step -------------------------------------------------------------------------------
     def step(self, actions: np.ndarray) -> None:
         """One control period for all envs; actions (N,) float64.
@@ -599,7 +649,7 @@ class TaskBatch:
             self.force,
             self._dt,
             self._substeps,
-            self._external,
+            self.external,
             self._next_state,
             self.friction,
         )

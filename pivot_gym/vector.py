@@ -190,10 +190,32 @@ class PivotVectorEnv(VectorEnv):
             self._renderer.close()
             self._renderer = None
 
+    def set_external_load(self, force: float | np.ndarray, torque: float | np.ndarray) -> None:
+        """Push on each object with an external force (N, along the grasp axis y) and torque (N*m,
+        about it) at the contact, for closed-loop disturbance scenarios (thesis Figs. 3.10/3.15).
+
+        Each argument is a scalar (every env) or an array of shape (num_envs,). Applied over every
+        plant substep from the next :meth:`step` on, until changed; a reset -- including the
+        autoreset inside ``step`` -- sets it back to zero for the envs it resets. A non-finite value
+        or a wrong shape raises ``ValueError`` naming it, and nothing changes.
+        """
+        self._batch.set_external_load(force, torque)
+
+    @property
+    def external_load(self) -> np.ndarray:
+        """The external loads (num_envs, 2) [force N, torque N*m] that the next step applies, a copy."""
+        return self._batch.external.copy()
+
     @property
     def plant_state(self) -> np.ndarray:
         """Full-precision plant states (num_envs, 4) [theta, y, omega, v_y], a copy."""
         return self._batch.state.copy()
+
+    @property
+    def friction(self) -> np.ndarray:
+        """Total friction of both fingers (num_envs, 2) [force N, torque N*m] over the last plant
+        substep of the last step (impulse / dt), a copy; zero for an env right after its reset."""
+        return self._batch.friction.copy()
 
     @property
     def plant_params(self) -> np.ndarray:
