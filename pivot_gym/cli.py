@@ -12,6 +12,7 @@ import difflib
 import importlib
 import sys
 from dataclasses import dataclass
+from pathlib import Path
 
 __all__ = ["COMMANDS", "Command", "main"]
 
@@ -78,6 +79,25 @@ def missing_extra_hint(command: str, missing: str) -> str | None:
     )
 
 
+def kernels_need_compiling() -> bool:
+    """True when numba has no on-disk build of the physics kernels yet (the first run after an install,
+    or after the cache was deleted): numba then compiles for several seconds before anything runs."""
+    try:
+        from numba.core.caching import FunctionCache
+        from numba.core.registry import CPUDispatcher
+
+        from pivot_gym import plant
+    except ImportError:
+        return False
+    caches = [
+        k._cache for k in vars(plant).values() if isinstance(k, CPUDispatcher) and isinstance(k._cache, FunctionCache)
+    ]
+    try:  # numba internals, hence the guard: without them, say nothing
+        return bool(caches) and not any(Path(c._cache_file._index_path).exists() for c in caches)
+    except AttributeError:
+        return False
+
+
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else list(argv)
     parser = _parser()
@@ -90,6 +110,8 @@ def main(argv: list[str] | None = None) -> int:
         close = difflib.get_close_matches(name, COMMANDS, n=1)
         suggestion = f"; did you mean {close[0]!r}?" if close else ""
         parser.error(f"unknown command {name!r}{suggestion} (choose from {', '.join(COMMANDS)})")  # exits 2
+    if kernels_need_compiling():
+        print("pivot-gym: compiling physics kernels, first run only (about 10-30 s)...", file=sys.stderr, flush=True)
     try:
         # Import and run inside the guard: a subcommand may import an extra's package lazily.
         return int(importlib.import_module(COMMANDS[name].module).main(ns.args) or 0)

@@ -89,3 +89,18 @@ def test_python_dash_m_runs_the_cli(tmp_path):
         [sys.executable, "-m", "pivot_gym", "--version"], capture_output=True, text=True, cwd=tmp_path, timeout=60
     )
     assert res.returncode == 0 and res.stdout.startswith("pivot-gym ")
+
+
+def test_first_run_says_it_compiles_the_kernels(tmp_path):
+    # An empty numba cache (a fresh install) is announced; once the kernels are built, it is not.
+    env = {**__import__("os").environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    check = "from pivot_gym.cli import kernels_need_compiling as k; print(k())"
+    build = (
+        "import numpy as np; from pivot_gym import plant, THESIS_TABLE_3_1 as P;"
+        "plant.step(P, np.array([0.4, 0, 0, 0]), 15.0, 1e-3)"
+    )
+    for code, expect in ((check, "True"), (build, None), (check, "False")):
+        res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+        assert res.returncode == 0, res.stderr
+        if expect is not None:
+            assert res.stdout.strip() == expect

@@ -1,0 +1,35 @@
+# Two commands do all the set-up (README.md): `make benchmark` runs the main job, `make test` the
+# checks. On first use they create the virtual environment .venv (CPU torch first, then the project
+# with the extras the target needs); later uses install nothing unless pyproject.toml changed.
+# Override with e.g. `make test VENV=/tmp/venv` or `make benchmark ARGS="--episodes 100"`.
+PYTHON ?= python3
+VENV ?= .venv
+TORCH ?= torch==2.13.0
+ARGS ?=
+BOOTSTRAP = $(PYTHON) scripts/bootstrap.py --venv $(VENV) --torch "$(TORCH)"
+BIN = $(VENV)/bin
+
+.PHONY: benchmark test reproduce wheel-check venv
+
+benchmark:  ## every agent on the same seeded episodes -> results/benchmark/
+	@$(BOOTSTRAP) --extras rl,plots
+	@echo "==> pivot-gym benchmark $(ARGS)"
+	@$(BIN)/pivot-gym benchmark $(ARGS)
+
+test:  ## lint, format, types, tests (what CI runs)
+	@$(BOOTSTRAP) --extras all
+	@echo "==> ruff check ." && $(BIN)/ruff check .
+	@echo "==> ruff format --check ." && $(BIN)/ruff format --check .
+	@echo "==> mypy (scripts/typecheck.py)" && $(BIN)/python scripts/typecheck.py
+	@echo "==> pytest" && $(BIN)/python -m pytest -q $(ARGS)
+
+reproduce:  ## the thesis's figures and numbers -> results/reproduce/
+	@$(BOOTSTRAP) --extras baselines,plots
+	@$(BIN)/pivot-gym reproduce $(ARGS)
+
+wheel-check:  ## build the wheel, install it in a fresh venv, run every command from an empty folder
+	@$(BOOTSTRAP) --extras all
+	@TORCH="$(TORCH)" bash scripts/wheel_check.sh $(BIN)/python
+
+venv:  ## only create/update .venv (all extras)
+	@$(BOOTSTRAP) --extras all
