@@ -13,11 +13,14 @@ import copy
 import inspect
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from pivot_gym.configs import CONFIG_DIR
+
+if TYPE_CHECKING:
+    from stable_baselines3.common.base_class import BaseAlgorithm
 
 __all__ = ["ALGOS", "TrainConfig", "algo_class", "linear_schedule", "load_train_config"]
 
@@ -35,12 +38,13 @@ UNSUPPORTED_ZOO_KEYS = {
 }
 
 
-def algo_class(algo: str) -> type:
+def algo_class(algo: str) -> type[BaseAlgorithm]:
     """The stable-baselines3 class for ``algo`` ("ppo" or "sac")."""
     import stable_baselines3 as sb3
 
+    classes: dict[str, type[BaseAlgorithm]] = {"ppo": sb3.PPO, "sac": sb3.SAC}
     try:
-        return {"ppo": sb3.PPO, "sac": sb3.SAC}[algo]
+        return classes[algo]
     except KeyError:
         raise ValueError(f"unknown algorithm {algo!r}; choose one of {ALGOS}") from None
 
@@ -98,7 +102,7 @@ def load_train_config(algo: str, path: str | Path | None = None, env_id: str = "
             f"{file}: no section for env id {env_id!r} (found {list(data) if isinstance(data, dict) else data})"
         )
     section = dict(data[env_id])
-    allowed = set(inspect.signature(cls.__init__).parameters) - {"self", "env", "policy", "_init_setup_model"}
+    allowed = set(inspect.signature(cls).parameters) - {"env", "policy", "_init_setup_model"}
     for key in section:
         if key in UNSUPPORTED_ZOO_KEYS:
             raise ValueError(f"{file}: key {key!r} is an rl-zoo3 key that pivot-gym train does not implement")

@@ -70,7 +70,7 @@ def _make_callbacks(
         callbacks.append(AtomicCheckpoint(checkpoint_freq))
     if eval_freq > 0:
         eval_env = make_vec_env(cfg.env_id, n_envs=1, seed=seed + 10_000, env_kwargs=cfg.env_kwargs)
-        if vec_norm is not None:
+        if vec_norm is not None and cfg.normalize is not None:
             # Frozen statistics, synchronized from the training env at every evaluation.
             eval_env = VecNormalize(
                 eval_env,

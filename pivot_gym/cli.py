@@ -89,9 +89,8 @@ def kernels_need_compiling() -> bool:
         from pivot_gym import plant
     except ImportError:
         return False
-    caches = [
-        k._cache for k in vars(plant).values() if isinstance(k, CPUDispatcher) and isinstance(k._cache, FunctionCache)
-    ]
+    kernels = [k for k in vars(plant).values() if isinstance(k, CPUDispatcher)]
+    caches = [c for c in (getattr(k, "_cache", None) for k in kernels) if isinstance(c, FunctionCache)]
     try:  # numba internals, hence the guard: without them, say nothing
         return bool(caches) and not any(Path(c._cache_file._index_path).exists() for c in caches)
     except AttributeError:
