@@ -12,8 +12,12 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from pivot_gym.layout import index_map, pack
+
 __all__ = [
     "MU_TORS_THESIS_MISMATCH",
+    "N_PARAMS",
+    "PARAM_INDEX",
     "PARAM_VECTOR_FIELDS",
     "THESIS_TABLE_3_1",
     "THESIS_TABLE_5_3",
@@ -90,8 +94,18 @@ class ContactParams:
         return self.mu_tors * np.asarray(normal_force, dtype=float) ** (1.0 + self.gamma)
 
 
-# Order of the flat parameter vector the numba kernels take (one row per env when batched).
+# Layout of the flat parameter vector the numba kernels take (one row per env when batched):
+# the fields of ObjectParams and ContactParams, each once (as_vector checks it).
 PARAM_VECTOR_FIELDS = ("mass", "l_center", "inertia", "gravity", "mu", "mu_tors", "gamma")
+PARAM_INDEX = index_map(PARAM_VECTOR_FIELDS)
+N_PARAMS = len(PARAM_VECTOR_FIELDS)
+P_MASS = PARAM_INDEX["mass"]
+P_L_CENTER = PARAM_INDEX["l_center"]
+P_INERTIA = PARAM_INDEX["inertia"]
+P_GRAVITY = PARAM_INDEX["gravity"]
+P_MU = PARAM_INDEX["mu"]
+P_MU_TORS = PARAM_INDEX["mu_tors"]
+P_GAMMA = PARAM_INDEX["gamma"]
 
 
 @dataclass(frozen=True)
@@ -107,10 +121,14 @@ class PlantParams:
         if not isinstance(self.contact, ContactParams):
             raise TypeError(f"contact must be ContactParams, got {type(self.contact).__name__}")
 
+    def as_dict(self) -> dict[str, float]:
+        """Every parameter by name (the fields of obj and contact)."""
+        return {f.name: getattr(part, f.name) for part in (self.obj, self.contact) for f in fields(part)}
+
     def as_vector(self) -> np.ndarray:
-        """Flat float64 vector in PARAM_VECTOR_FIELDS order, as the kernels take it."""
-        o, c = self.obj, self.contact
-        return np.array([o.mass, o.l_center, o.inertia, o.gravity, c.mu, c.mu_tors, c.gamma], dtype=np.float64)
+        """Flat float64 vector in PARAM_VECTOR_FIELDS order, as the kernels take it; packed by name,
+        so a dataclass field missing from the layout (or the reverse) raises."""
+        return pack(PARAM_VECTOR_FIELDS, self.as_dict())
 
     def with_mu_tors(self, mu_tors: float) -> PlantParams:
         return PlantParams(self.obj, ContactParams(self.contact.mu, mu_tors, self.contact.gamma))

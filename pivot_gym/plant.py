@@ -28,11 +28,27 @@ import numpy as np
 from numba import njit, prange
 
 from pivot_gym.contact import capacities, slide_scale
-from pivot_gym.params import PlantParams
+from pivot_gym.layout import index_map
+from pivot_gym.params import (
+    N_PARAMS,
+    P_GAMMA,
+    P_GRAVITY,
+    P_INERTIA,
+    P_L_CENTER,
+    P_MASS,
+    P_MU,
+    P_MU_TORS,
+    PlantParams,
+)
 
 __all__ = [
     "MODELS",
+    "N_STATE",
+    "N_WRENCH",
     "STATE_FIELDS",
+    "STATE_INDEX",
+    "WRENCH_FIELDS",
+    "WRENCH_INDEX",
     "PlantStep",
     "advance",
     "as_param_matrix",
@@ -42,7 +58,21 @@ __all__ = [
     "step_rotational",
 ]
 
+# Layout of a plant state row (SI: rad, m, rad/s, m/s).
 STATE_FIELDS = ("theta", "y", "omega", "v_y")
+STATE_INDEX = index_map(STATE_FIELDS)
+N_STATE = len(STATE_FIELDS)
+S_THETA = STATE_INDEX["theta"]
+S_Y = STATE_INDEX["y"]
+S_OMEGA = STATE_INDEX["omega"]
+S_VY = STATE_INDEX["v_y"]
+# Layout of a row of the external load and of the friction: force along y (N), torque (N*m).
+WRENCH_FIELDS = ("force", "torque")
+WRENCH_INDEX = index_map(WRENCH_FIELDS)
+N_WRENCH = len(WRENCH_FIELDS)
+W_FORCE = WRENCH_INDEX["force"]
+W_TORQUE = WRENCH_INDEX["torque"]
+
 MODELS = ("combined", "rotational")
 Model = Literal["combined", "rotational"]
 
@@ -205,30 +235,23 @@ def _advance_one(
     out_state: np.ndarray,
     out_friction: np.ndarray,
 ) -> None:
-    m, l_c, inertia, g, mu, mu_tors, gamma = (
-        params[i, 0],
-        params[i, 1],
-        params[i, 2],
-        params[i, 3],
-        params[i, 4],
-        params[i, 5],
-        params[i, 6],
-    )
-    theta, y, w, vy = state[i, 0], state[i, 1], state[i, 2], state[i, 3]
+    m, l_c, inertia, g = params[i, P_MASS], params[i, P_L_CENTER], params[i, P_INERTIA], params[i, P_GRAVITY]
+    theta, y, w, vy = state[i, S_THETA], state[i, S_Y], state[i, S_OMEGA], state[i, S_VY]
+    f_ext, tau_ext = ext[i, W_FORCE], ext[i, W_TORQUE]
     # f_n is held over the call: the capacities (a pow) are computed once, not per substep.
-    f_max, tau_max = capacities(fn[i], mu, mu_tors, gamma)
+    f_max, tau_max = capacities(fn[i], params[i, P_MU], params[i, P_MU_TORS], params[i, P_GAMMA])
     fy = 0.0
     ftau = 0.0
     for _ in range(n_substeps):
         theta, y, w, vy, fy, ftau = substep(
-            model, theta, y, w, vy, f_max, tau_max, dt, m, l_c, inertia, g, ext[i, 0], ext[i, 1]
+            model, theta, y, w, vy, f_max, tau_max, dt, m, l_c, inertia, g, f_ext, tau_ext
         )
-    out_state[i, 0] = theta
-    out_state[i, 1] = y
-    out_state[i, 2] = w
-    out_state[i, 3] = vy
-    out_friction[i, 0] = fy
-    out_friction[i, 1] = ftau
+    out_state[i, S_THETA] = theta
+    out_state[i, S_Y] = y
+    out_state[i, S_OMEGA] = w
+    out_state[i, S_VY] = vy
+    out_friction[i, W_FORCE] = fy
+    out_friction[i, W_TORQUE] = ftau
 
 
 @njit(cache=True)
@@ -281,8 +304,9 @@ def advance(
 ) -> None:
     """Unchecked hot path for the envs: all arrays float64, C-contiguous, pre-validated.
 
-    params (N, 7), state (N, 4), normal_force (N,), external (N, 2) = (f_ext, tau_ext);
-    writes out_state (N, 4) and out_friction (N, 2) (friction of the last substep). Batches of
+    params (N, N_PARAMS) in PARAM_VECTOR_FIELDS order, state (N, N_STATE) in STATE_FIELDS order,
+    normal_force (N,), external (N, N_WRENCH) = WRENCH_FIELDS (f_ext, tau_ext); writes out_state
+    like state and out_friction like external (friction of the last substep). Batches of
     at least PARALLEL_MIN_ENVS run on numba's thread pool (``NUMBA_NUM_THREADS`` caps it).
     """
     kernel = _advance_parallel if state.shape[0] >= PARALLEL_MIN_ENVS else _advance_serial
@@ -290,19 +314,19 @@ def advance(
 
 
 def as_param_matrix(params: PlantParams | np.ndarray | list[PlantParams], n: int) -> np.ndarray:
-    """Broadcast one PlantParams, a list of them, or an (N, 7) array to an (n, 7) matrix."""
+    """Broadcast one PlantParams, a list of them, or an (N, N_PARAMS) array to an (n, N_PARAMS) matrix."""
     if isinstance(params, PlantParams):
-        return np.ascontiguousarray(np.broadcast_to(params.as_vector(), (n, 7)))
+        return np.ascontiguousarray(np.broadcast_to(params.as_vector(), (n, N_PARAMS)))
     if isinstance(params, (list, tuple)):
         mat = np.stack([p.as_vector() for p in params])
     else:
         mat = np.asarray(params, dtype=np.float64)
         if mat.ndim == 1:
             mat = mat[None, :]
-    if mat.shape[-1] != 7 or mat.ndim != 2:
-        raise ValueError(f"params matrix must have shape (N, 7), got {mat.shape}")
+    if mat.shape[-1] != N_PARAMS or mat.ndim != 2:
+        raise ValueError(f"params matrix must have shape (N, {N_PARAMS}) = PARAM_VECTOR_FIELDS, got {mat.shape}")
     if mat.shape[0] == 1 and n != 1:
-        mat = np.broadcast_to(mat, (n, 7))
+        mat = np.broadcast_to(mat, (n, N_PARAMS))
     if mat.shape[0] != n:
         raise ValueError(f"params has {mat.shape[0]} rows but the state has {n}")
     if not np.all(np.isfinite(mat)):
@@ -340,7 +364,7 @@ def step(
     model: Model = "combined",
     substeps: int = 1,
 ) -> PlantStep:
-    """Advance one state (shape (4,)) or a batch (shape (N, 4)) by ``substeps`` steps of ``dt``.
+    """Advance one state (shape (N_STATE,)) or a batch (shape (N, N_STATE)) by ``substeps`` steps of ``dt``.
 
     Pure: the inputs are not modified. ``normal_force`` (N, one finger's grasp force, >= 0),
     ``external_force`` (N, along y) and ``external_torque`` (N*m) are held constant over the call.
@@ -353,27 +377,21 @@ def step(
         raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
     st = np.asarray(state, dtype=np.float64)
     single = st.ndim == 1
-    if st.shape[-1:] != (4,) or st.ndim not in (1, 2):
-        raise ValueError(f"state must have shape (4,) or (N, 4) = {STATE_FIELDS}, got {st.shape}")
-    st2 = np.ascontiguousarray(st.reshape(-1, 4))
+    if st.shape[-1:] != (N_STATE,) or st.ndim not in (1, 2):
+        raise ValueError(f"state must have shape ({N_STATE},) or (N, {N_STATE}) = {STATE_FIELDS}, got {st.shape}")
+    st2 = np.ascontiguousarray(st.reshape(-1, N_STATE))
     if not np.all(np.isfinite(st2)):
         raise ValueError(f"state must be finite, got {state!r}")
     n = st2.shape[0]
     fn = _check_array("normal_force", normal_force, (n,))
     if np.any(fn < 0):
         raise ValueError(f"normal_force must be >= 0 N (a gripper can only push), got {normal_force!r}")
-    ext = np.ascontiguousarray(
-        np.stack(
-            [
-                _check_array("external_force", external_force, (n,)),
-                _check_array("external_torque", external_torque, (n,)),
-            ],
-            axis=1,
-        )
-    )
+    ext = np.empty((n, N_WRENCH))
+    ext[:, W_FORCE] = _check_array("external_force", external_force, (n,))
+    ext[:, W_TORQUE] = _check_array("external_torque", external_torque, (n,))
     pmat = as_param_matrix(params, n)
     out = np.empty_like(st2)
-    fric = np.empty((n, 2))
+    fric = np.empty((n, N_WRENCH))
     advance(MODELS.index(model), pmat, st2, fn, float(dt), int(substeps), ext, out, fric)
     if single:
         return PlantStep(out[0], fric[0])
@@ -393,4 +411,4 @@ def step_rotational(params, state, normal_force, dt, external_force=0.0, externa
 def kinetic_energy(params: PlantParams, state: np.ndarray) -> np.ndarray:
     """0.5 (m v_y^2 + I omega^2) in J."""
     st = np.asarray(state, dtype=float)
-    return 0.5 * (params.obj.mass * st[..., 3] ** 2 + params.obj.inertia * st[..., 2] ** 2)
+    return 0.5 * (params.obj.mass * st[..., S_VY] ** 2 + params.obj.inertia * st[..., S_OMEGA] ** 2)

@@ -6,19 +6,26 @@ All observation entries are SI (rad, rad/s, rad/s^2, m, m/s, N, s).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from pivot_gym.layout import index_map, pack
 
 __all__ = [
     "DEFAULT_CONTROL_PERIOD",
     "DEFAULT_FORCE_LIMIT",
     "DEFAULT_SUBSTEPS",
+    "N_OBS",
     "OBS_FIELDS",
     "OBS_INDEX",
     "action_to_force",
     "force_to_action",
+    "observation_bounds",
 ]
 
-# Index -> name of the observation vector (one row per env when batched).
+# Layout of the observation vector (one row per env when batched): read it by name,
+# ``obs[OBS_INDEX["theta_ref"]]``, never by position.
 OBS_FIELDS = (
     "theta",  # object angle from the horizontal, rad
     "omega",  # angular velocity, rad/s
@@ -31,7 +38,19 @@ OBS_FIELDS = (
     "last_force",  # normal force applied during the previous control period, N
     "time",  # time since reset, s
 )
-OBS_INDEX = {name: i for i, name in enumerate(OBS_FIELDS)}
+OBS_INDEX = index_map(OBS_FIELDS)
+N_OBS = len(OBS_FIELDS)
+# The positions the observation kernel writes (compile-time constants for numba).
+OBS_THETA = OBS_INDEX["theta"]
+OBS_OMEGA = OBS_INDEX["omega"]
+OBS_THETA_REF = OBS_INDEX["theta_ref"]
+OBS_OMEGA_REF = OBS_INDEX["omega_ref"]
+OBS_ALPHA_REF = OBS_INDEX["alpha_ref"]
+OBS_THETA_GOAL = OBS_INDEX["theta_goal"]
+OBS_SLIP_Y = OBS_INDEX["slip_y"]
+OBS_SLIP_VY = OBS_INDEX["slip_vy"]
+OBS_LAST_FORCE = OBS_INDEX["last_force"]
+OBS_TIME = OBS_INDEX["time"]
 
 # Gripper force limit (one finger's normal force), N. The thesis's controllers command up to
 # ~25 N on its objects (Figs. 5.2-5.20); 50 N leaves room to brake a fast rotation and for the
@@ -56,3 +75,28 @@ def force_to_action(force: np.ndarray, force_limit: float, normalized: bool) -> 
     """Inverse of :func:`action_to_force` (the force is clipped to [0, force_limit] first)."""
     f = np.clip(np.asarray(force, dtype=np.float64), 0.0, force_limit)
     return 2.0 * f / force_limit - 1.0 if normalized else f
+
+
+def observation_bounds(force_limit: float) -> tuple[np.ndarray, np.ndarray]:
+    """Finite (low, high) of the observation Box, float64 in OBS_FIELDS order (SI units).
+
+    Generous on purpose: with the default settings an episode ends long before any bound is
+    reached; observations are clipped to them so they always lie in the space.
+    """
+    two_pi = 2.0 * math.pi
+    high = {
+        "theta": two_pi,
+        "omega": 1e3,
+        "theta_ref": two_pi,
+        "omega_ref": 1e3,
+        "alpha_ref": 1e5,
+        "theta_goal": two_pi,
+        "slip_y": 1.0,
+        "slip_vy": 1e3,
+        "last_force": force_limit,
+        "time": 1e5,
+    }
+    low = {name: -value for name, value in high.items()}
+    low["last_force"] = 0.0
+    low["time"] = 0.0
+    return pack(OBS_FIELDS, low), pack(OBS_FIELDS, high)

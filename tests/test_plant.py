@@ -10,9 +10,9 @@ from hypothesis import strategies as st
 from pivot_gym.contact import limit_surface_friction
 from pivot_gym.params import THESIS_TABLE_3_1, ContactParams, ObjectParams, PlantParams
 from pivot_gym.plant import MODELS, kinetic_energy, step
+from pivot_gym.units import DEG
 
 P = THESIS_TABLE_3_1
-DEG = math.pi / 180
 
 finite = {"allow_nan": False, "allow_infinity": False}
 plant_params = st.builds(
