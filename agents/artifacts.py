@@ -1,64 +1,239 @@
 """Saving and loading a trained policy with its observation normalization.
 
-A run directory holds ``model.zip`` (SB3), ``vecnormalize.pkl`` (the VecNormalize statistics,
-when training normalized observations) and ``train_info.json``. Both files are written
-atomically, so an interrupted save never leaves a truncated model behind.
+Two forms of a policy live in a run folder:
+
+- the *safe form*, loaded by default: ``policy.pt`` (the policy network's tensors only, read with
+  ``torch.load(weights_only=True)``), ``normalization.json`` (the VecNormalize observation
+  statistics) and ``manifest.json`` (algorithm, env, policy class and keyword arguments, the
+  spaces, and the SHA-256 of both files, binding the weights to their statistics). Loading it
+  executes no code from the files.
+- SB3's own ``model.zip`` + ``vecnormalize.pkl`` (with the optimizer state: what ``--resume``
+  continues from). Both are pickles: loading them runs code from the file, so
+  :func:`load_trained` reads them only with ``trust=True``.
+
+Every file is written atomically; the manifest is written last, so a folder with a manifest
+whose hashes match is a complete policy.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
+import math
 import pickle
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from pivot_gym.io import atomic_write
+from pivot_gym.io import atomic_write, write_json
 
-__all__ = ["TrainedAgent", "load_trained", "save_artifacts"]
+__all__ = [
+    "MANIFEST_FILE",
+    "PolicyFileError",
+    "TrainedAgent",
+    "UntrustedPolicyError",
+    "check_manifest",
+    "load_trained",
+    "save_artifacts",
+    "save_policy",
+]
 
 MODEL_FILE = "model.zip"
 NORM_FILE = "vecnormalize.pkl"
 INFO_FILE = "train_info.json"
+POLICY_FILE = "policy.pt"
+NORM_JSON = "normalization.json"
+MANIFEST_FILE = "manifest.json"
+FORMAT = "pivot-gym-policy/1"
 
 
-def save_artifacts(model: Any, out_dir: Path, vec_normalize: Any | None = None, prefix: str = "") -> None:
-    """Atomically write ``<prefix>model.zip`` (+ ``<prefix>vecnormalize.pkl``) into ``out_dir``."""
+class PolicyFileError(ValueError):
+    """A policy folder that is incomplete or whose files do not belong together."""
+
+
+class UntrustedPolicyError(PolicyFileError):
+    """Only a pickled SB3 model is there, and loading it would run code from the file."""
+
+
+def sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _space(space: Any) -> dict[str, Any]:
+    """A gymnasium Box as JSON (the only space the policies here use)."""
+    from gymnasium import spaces
+
+    if not isinstance(space, spaces.Box):
+        raise TypeError(f"only Box spaces can be saved in the safe form, got {space}")
+    return {
+        "low": space.low.tolist(),
+        "high": space.high.tolist(),
+        "shape": list(space.shape),
+        "dtype": str(space.dtype),
+    }
+
+
+def _box(spec: Mapping[str, Any]) -> Any:
+    from gymnasium import spaces
+
+    dtype = np.dtype(spec["dtype"])
+    return spaces.Box(np.array(spec["low"], dtype), np.array(spec["high"], dtype), tuple(spec["shape"]), dtype)
+
+
+def _policy_kwargs_json(kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    """Policy keyword arguments as JSON; torch.nn classes by name (e.g. activation_fn: "Tanh")."""
+    import torch
+
+    out: dict[str, Any] = {}
+    for key, value in kwargs.items():
+        if isinstance(value, type) and issubclass(value, torch.nn.Module):
+            out[key] = {"torch.nn": value.__name__}
+        else:
+            json.dumps(value)  # raises TypeError for anything that does not round-trip
+            out[key] = value
+    return out
+
+
+def _policy_kwargs_from_json(kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    import torch
+
+    out: dict[str, Any] = {}
+    for key, value in kwargs.items():
+        if isinstance(value, dict) and set(value) == {"torch.nn"}:
+            cls = getattr(torch.nn, str(value["torch.nn"]), None)
+            if not (isinstance(cls, type) and issubclass(cls, torch.nn.Module)):
+                raise PolicyFileError(f"policy_kwargs[{key!r}]: {value['torch.nn']!r} is not a torch.nn module")
+            out[key] = cls
+        else:
+            out[key] = value
+    return out
+
+
+def save_policy(
+    model: Any,
+    out_dir: Path,
+    vec_normalize: Any | None = None,
+    prefix: str = "",
+    env: Mapping[str, Any] | None = None,
+    also: tuple[Path, ...] = (),
+) -> Path:
+    """Write the safe form (``<prefix>policy.pt``, ``<prefix>normalization.json``) and the manifest
+    last; ``env`` records the env id and kwargs, ``also`` lists more files of this save to hash."""
+    import torch
+
+    out_dir = Path(out_dir)
+    policy_path = atomic_write(
+        out_dir / f"{prefix}{POLICY_FILE}", lambda tmp: torch.save(model.policy.state_dict(), tmp)
+    )
+    norm: dict[str, Any] = {"norm_obs": False}
+    if vec_normalize is not None and vec_normalize.norm_obs:
+        rms = vec_normalize.obs_rms
+        norm = {
+            "norm_obs": True,
+            "mean": np.asarray(rms.mean, dtype=np.float64).tolist(),
+            "var": np.asarray(rms.var, dtype=np.float64).tolist(),
+            "count": float(rms.count),
+            "clip_obs": float(vec_normalize.clip_obs),
+            "epsilon": float(vec_normalize.epsilon),
+        }
+    norm_path = write_json(out_dir / f"{prefix}{NORM_JSON}", norm)
+    from pivot_gym.agents.config import algo_name
+
+    manifest = {
+        "format": FORMAT,
+        "algo": algo_name(model),
+        "env_id": (env or {}).get("env_id"),
+        "env_kwargs": (env or {}).get("env_kwargs", {}),
+        "policy_class": type(model.policy).__name__,
+        "policy_kwargs": _policy_kwargs_json(model.policy_kwargs),
+        "observation_space": _space(model.observation_space),
+        "action_space": _space(model.action_space),
+        "num_timesteps": int(model.num_timesteps),
+        "files": {path.name: sha256(path) for path in (policy_path, norm_path, *also)},
+        "versions": _versions(),
+    }
+    return write_json(out_dir / f"{prefix}{MANIFEST_FILE}", manifest)
+
+
+def _versions() -> dict[str, str]:
+    import stable_baselines3
+    import torch
+
+    from pivot_gym import __version__
+
+    return {"pivot_gym": __version__, "stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__}
+
+
+def save_artifacts(
+    model: Any,
+    out_dir: Path,
+    vec_normalize: Any | None = None,
+    prefix: str = "",
+    env: Mapping[str, Any] | None = None,
+) -> Path:
+    """Atomically write both forms, SB3's ``model.zip`` (+ ``vecnormalize.pkl``) and the safe form,
+    with one manifest (written last) that hashes all of them; returns the manifest's path."""
     out_dir = Path(out_dir)
     # SB3 appends ".zip" to a path without a suffix; the temporary name ends in ".tmp".
-    atomic_write(out_dir / f"{prefix}{MODEL_FILE}", lambda tmp: model.save(tmp))
+    written = [atomic_write(out_dir / f"{prefix}{MODEL_FILE}", lambda tmp: model.save(tmp))]
     if vec_normalize is not None:
-        atomic_write(out_dir / f"{prefix}{NORM_FILE}", lambda tmp: vec_normalize.save(tmp))
+        written.append(atomic_write(out_dir / f"{prefix}{NORM_FILE}", lambda tmp: vec_normalize.save(tmp)))
+    return save_policy(model, out_dir, vec_normalize, prefix, env, also=tuple(written))
+
+
+def check_manifest(run_dir: Path, prefix: str = "", names: tuple[str, ...] = ()) -> dict[str, Any]:
+    """The manifest of a save, after checking that each file in ``names`` (default: all it lists)
+    exists and has the recorded SHA-256; the error names the file that does not match."""
+    manifest_path = Path(run_dir) / f"{prefix}{MANIFEST_FILE}"
+    manifest = _read_json(manifest_path)
+    files = manifest.get("files") or {}
+    for name in names or tuple(files):
+        path = Path(run_dir) / name
+        if not path.exists():
+            raise PolicyFileError(f"{path}: missing (listed in {manifest_path.name})")
+        if files.get(name) != sha256(path):
+            raise PolicyFileError(
+                f"{path}: its SHA-256 does not match {manifest_path.name}: the file was changed or comes from "
+                "another save (model and statistics must come from the same save)"
+            )
+    return manifest
 
 
 class TrainedAgent:
-    """A trained SB3 model behind the same ``predict`` protocol as the scripted baselines.
+    """A trained SB3 policy behind the same ``predict`` protocol as the scripted baselines.
 
     Observations are normalized with the statistics saved at training time (frozen), so the
-    policy sees what it saw in training.
+    policy sees what it saw in training. ``model`` is an SB3 model or policy (both ``predict``).
     """
 
     def __init__(
         self,
         model: Any,
-        obs_rms: Any | None,
+        obs_mean: np.ndarray | None,
+        obs_var: np.ndarray | None,
         clip_obs: float = 10.0,
         epsilon: float = 1e-8,
         name: str = "",
         info: dict | None = None,
     ) -> None:
         self.model = model
-        self.obs_rms = obs_rms
+        self.obs_mean = obs_mean
+        self.obs_var = obs_var
         self.clip_obs = clip_obs
         self.epsilon = epsilon
         self.name = name
         self.info = info or {}
 
     def normalize_obs(self, obs: np.ndarray) -> np.ndarray:
-        if self.obs_rms is None:
+        if self.obs_mean is None or self.obs_var is None:
             return obs
-        norm = (obs - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + self.epsilon)
+        norm = (obs - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon)
         return np.clip(norm, -self.clip_obs, self.clip_obs).astype(np.float32)
 
     def predict(
@@ -73,25 +248,90 @@ class TrainedAgent:
         )
 
 
-def load_trained(run_dir: str | Path, *, model_file: str = MODEL_FILE, device: str = "cpu") -> TrainedAgent:
-    """Load ``model.zip`` and, if present, ``vecnormalize.pkl`` from ``run_dir``."""
+def _read_json(path: Path) -> dict[str, Any]:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise PolicyFileError(f"{path}: cannot read it ({exc})") from None
+    if not isinstance(data, dict):
+        raise PolicyFileError(f"{path}: expected a JSON object")
+    return data
+
+
+def _load_safe(run_dir: Path, prefix: str, device: str) -> TrainedAgent:
+    import torch
+
     from pivot_gym.agents.config import ALGOS, algo_class
 
-    run_dir = Path(run_dir)
+    manifest_path = run_dir / f"{prefix}{MANIFEST_FILE}"
+    manifest = check_manifest(run_dir, prefix, (f"{prefix}{POLICY_FILE}", f"{prefix}{NORM_JSON}"))
+    if manifest.get("format") != FORMAT:
+        raise PolicyFileError(f"{manifest_path}: format {manifest.get('format')!r}, expected {FORMAT!r}")
+    algo = manifest.get("algo")
+    if algo not in ALGOS:
+        raise PolicyFileError(f"{manifest_path}: unknown algorithm {algo!r}; expected one of {list(ALGOS)}")
+    cls = algo_class(algo)
+    policy_cls = cls.policy_aliases.get("MlpPolicy")
+    if policy_cls is None or policy_cls.__name__ != manifest.get("policy_class"):
+        raise PolicyFileError(f"{manifest_path}: policy class {manifest.get('policy_class')!r} is not {algo}'s")
+    policy = policy_cls(
+        _box(manifest["observation_space"]),
+        _box(manifest["action_space"]),
+        lambda _progress: 0.0,  # no optimizer step is ever taken on a loaded policy
+        **_policy_kwargs_from_json(manifest.get("policy_kwargs") or {}),
+    )
+    state = torch.load(run_dir / f"{prefix}{POLICY_FILE}", map_location=device, weights_only=True)
+    policy.load_state_dict(state, strict=True)
+    policy.set_training_mode(False)
+    norm = _read_json(run_dir / f"{prefix}{NORM_JSON}")
+    mean = var = None
+    clip, eps = 10.0, 1e-8
+    if norm.get("norm_obs"):
+        mean, var = np.asarray(norm["mean"], np.float64), np.asarray(norm["var"], np.float64)
+        clip, eps = float(norm["clip_obs"]), float(norm["epsilon"])
+        if mean.shape != policy.observation_space.shape or not np.all(np.isfinite(var)) or not math.isfinite(clip):
+            raise PolicyFileError(f"{run_dir / f'{prefix}{NORM_JSON}'}: statistics do not fit the observation space")
+    info_path = run_dir / INFO_FILE
+    info = json.loads(info_path.read_text()) if info_path.exists() else {}
+    return TrainedAgent(policy, mean, var, clip, eps, name=algo, info=info)
+
+
+def _load_pickled(run_dir: Path, prefix: str, device: str) -> TrainedAgent:
+    from pivot_gym.agents.config import ALGOS, algo_class
+
     info_path = run_dir / INFO_FILE
     info = json.loads(info_path.read_text()) if info_path.exists() else {}
     algo = info.get("algo")
-    path = run_dir / model_file
-    if not path.exists():
-        raise FileNotFoundError(f"no {model_file} in {run_dir}")
     if algo not in ALGOS:
-        raise ValueError(f"{info_path}: unknown or missing 'algo' ({algo!r}); expected one of {sorted(ALGOS)}")
-    model = algo_class(algo).load(path, device=device)
-    norm_path = run_dir / NORM_FILE
-    obs_rms, clip_obs, eps = None, 10.0, 1e-8
+        raise PolicyFileError(f"{info_path}: unknown or missing 'algo' ({algo!r}); expected one of {list(ALGOS)}")
+    model = algo_class(algo).load(run_dir / f"{prefix}{MODEL_FILE}", device=device)
+    norm_path = run_dir / f"{prefix}{NORM_FILE}"
+    mean = var = None
+    clip, eps = 10.0, 1e-8
     if norm_path.exists():
         with open(norm_path, "rb") as fh:
-            vn = pickle.load(fh)  # VecNormalize pickles without its venv
+            vn = pickle.load(fh)  # VecNormalize pickles without its venv; trusted by the caller
         if vn.norm_obs:
-            obs_rms, clip_obs, eps = vn.obs_rms, vn.clip_obs, vn.epsilon
-    return TrainedAgent(model, obs_rms, clip_obs, eps, name=algo, info=info)
+            mean, var, clip, eps = vn.obs_rms.mean, vn.obs_rms.var, vn.clip_obs, vn.epsilon
+    return TrainedAgent(model, mean, var, clip, eps, name=algo, info=info)
+
+
+def load_trained(run_dir: str | Path, *, prefix: str = "", trust: bool = False, device: str = "cpu") -> TrainedAgent:
+    """Load the policy saved in ``run_dir`` (a run folder or one of its checkpoints).
+
+    ``prefix="best_"`` loads the best evaluated policy, with the statistics saved with it. The safe
+    form is used when present; SB3's pickled ``model.zip`` only with ``trust=True``.
+    """
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise FileNotFoundError(f"no run folder {run_dir}")
+    if (run_dir / f"{prefix}{MANIFEST_FILE}").exists():
+        return _load_safe(run_dir, prefix, device)
+    if (run_dir / f"{prefix}{MODEL_FILE}").exists():
+        if not trust:
+            raise UntrustedPolicyError(
+                f"{run_dir} holds only SB3's pickled {prefix}{MODEL_FILE}: loading it runs code from the file. "
+                "Load it only if you trust where it came from (--trust)."
+            )
+        return _load_pickled(run_dir, prefix, device)
+    raise FileNotFoundError(f"no policy in {run_dir} (neither {prefix}{MANIFEST_FILE} nor {prefix}{MODEL_FILE})")

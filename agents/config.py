@@ -22,7 +22,7 @@ from pivot_gym.configs import CONFIG_DIR
 if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
 
-__all__ = ["ALGOS", "TrainConfig", "algo_class", "linear_schedule", "load_train_config"]
+__all__ = ["ALGOS", "TrainConfig", "algo_class", "algo_name", "linear_schedule", "load_train_config"]
 
 # Zoo keys that are not algorithm arguments and that `pivot-gym train` implements.
 ZOO_KEYS = {"n_envs", "n_timesteps", "policy", "normalize", "env_kwargs"}
@@ -50,6 +50,14 @@ def algo_class(algo: str) -> type[BaseAlgorithm]:
 
 
 ALGOS = ("ppo", "sac")
+
+
+def algo_name(model: Any) -> str:
+    """The name in ALGOS of an SB3 model's algorithm."""
+    for algo in ALGOS:
+        if isinstance(model, algo_class(algo)):
+            return algo
+    raise ValueError(f"{type(model).__name__} is not one of {ALGOS}")
 
 
 def linear_schedule(initial: float):

@@ -1,0 +1,126 @@
+"""Policy files: the shipped policies load with no code execution, a model is bound to its
+statistics by the manifest, and SB3's pickles load only when trusted."""
+
+import json
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from pivot_gym.agents.artifacts import (
+    PolicyFileError,
+    UntrustedPolicyError,
+    load_trained,
+    save_artifacts,
+)
+
+# Every global that an unpickler resolves raises the audit event "pickle.find_class"
+# (that is how a pickle runs code); torch's weights-only loader resolves none.
+NO_PICKLE = textwrap.dedent(
+    """
+    import sys
+
+    def hook(event, args):
+        if event == "pickle.find_class":
+            raise RuntimeError(f"pickle resolved {args}")
+
+    sys.addaudithook(hook)
+    """
+)
+
+
+def _run(code: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", NO_PICKLE + code], capture_output=True, text=True, timeout=300)
+
+
+def test_shipped_policies_load_and_act_without_unpickling_anything():
+    res = _run(
+        textwrap.dedent(
+            """
+            import numpy as np
+            from pivot_gym.agents.artifacts import load_trained
+            from pivot_gym.agents.benchmark import PRETRAINED_DIR
+            for algo in ("ppo", "sac"):
+                agent = load_trained(PRETRAINED_DIR / algo)
+                action, _ = agent.predict(np.zeros((3, 10), np.float32))
+                assert action.shape == (3, 1) and np.all(np.isfinite(action)), action
+            print("ok")
+            """
+        )
+    )
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "ok"
+
+
+def test_the_guard_does_catch_an_unpickling(tmp_path):
+    # The same hook stops a pickle that names a class: the test above could fail.
+    import pickle
+
+    path = tmp_path / "x.pkl"
+    path.write_bytes(pickle.dumps(np.dtype("float64")))
+    res = _run(f"import pickle; pickle.load(open({str(path)!r}, 'rb'))")
+    assert res.returncode != 0 and "pickle resolved" in res.stderr
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    import pivot_gym  # noqa: F401
+
+    out = tmp_path_factory.mktemp("run")
+    env = VecNormalize(make_vec_env("PivotEnv-v0", n_envs=2, seed=0))
+    model = PPO("MlpPolicy", env, n_steps=32, batch_size=32, n_epochs=1, seed=0, device="cpu")
+    model.learn(64)
+    save_artifacts(model, out, env, env={"env_id": "PivotEnv-v0", "env_kwargs": {}})
+    (out / "train_info.json").write_text(json.dumps({"algo": "ppo"}))
+    obs = env.get_original_obs()
+    return out, model, env, obs
+
+
+def test_safe_form_acts_exactly_like_the_sb3_model(run_dir):
+    out, model, env, obs = run_dir
+    expected, _ = model.predict(env.normalize_obs(obs), deterministic=True)
+    actual, _ = load_trained(out).predict(obs, deterministic=True)
+    np.testing.assert_array_equal(actual, expected)
+    trusted, _ = load_trained(out, trust=True).predict(obs, deterministic=True)  # manifest first, still safe
+    np.testing.assert_array_equal(trusted, expected)
+
+
+def test_statistics_from_another_save_are_named(run_dir, tmp_path):
+    out, *_ = run_dir
+    import shutil
+
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    norm = json.loads((copy / "normalization.json").read_text())
+    norm["mean"][0] += 1.0  # e.g. SAC's statistics in a PPO folder
+    (copy / "normalization.json").write_text(json.dumps(norm))
+    with pytest.raises(PolicyFileError, match=r"normalization\.json: its SHA-256 does not match manifest\.json"):
+        load_trained(copy)
+
+
+def test_a_pickled_model_needs_trust(run_dir, tmp_path):
+    out, model, env, obs = run_dir
+    import shutil
+
+    pickled = tmp_path / "zoo_like"
+    pickled.mkdir()
+    for name in ("model.zip", "vecnormalize.pkl", "train_info.json"):
+        shutil.copy(out / name, pickled / name)
+    with pytest.raises(UntrustedPolicyError, match="runs code from the file"):
+        load_trained(pickled)
+    expected, _ = model.predict(env.normalize_obs(obs), deterministic=True)
+    actual, _ = load_trained(pickled, trust=True).predict(obs, deterministic=True)
+    np.testing.assert_array_equal(actual, expected)
+
+
+def test_an_empty_folder_says_what_is_missing(tmp_path):
+    with pytest.raises(FileNotFoundError, match="no policy in"):
+        load_trained(tmp_path)
