@@ -21,7 +21,8 @@ import time
 import gymnasium as gym
 
 import pivot_gym  # noqa: F401  (registers PivotEnv-v0)
-from pivot_gym import plant, task
+from pivot_gym import plant, task_batch
+from pivot_gym.task_config import TaskConfig
 
 
 def scalar_steps_per_s(env_id: str, steps: int, seed: int = 0) -> float:
@@ -65,12 +66,12 @@ def physics_share(num_envs: int, steps: int) -> float:
         plant.advance(*args)
         spent[0] += time.perf_counter() - t0
 
-    task.advance = timed_advance
+    task_batch.advance = timed_advance  # TaskBatch.step calls the module-level name
     try:
         total = num_envs * steps / vector_steps_per_s("PivotEnv-v0", num_envs, steps)[0]
         spent[0] *= steps / (steps + 20)  # the warm-up steps were timed too
     finally:
-        task.advance = plant.advance
+        task_batch.advance = plant.advance
     return spent[0] / total
 
 
@@ -107,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     verdict = {True: "met", False: "MISSED"}
     print(f"ratio PivotEnv-v0 / Pendulum-v1          = {r1:.2f}  (target >= 1.0: {verdict[r1 >= 1.0]})")
     print(f"ratio PivotVectorEnv / CartPoleVectorEnv = {r2:.3f} (target >= 0.25: {verdict[r2 >= 0.25]})")
-    per_substep = 1e9 * share * step_time / (n * task.TaskConfig().substeps)
+    per_substep = 1e9 * share * step_time / (n * TaskConfig().substeps)
     print(
         f"PivotVectorEnv step: {1e6 * step_time:.0f} us, {100 * share:.0f} % of it in the physics kernel "
         f"(plant.advance, {per_substep:.0f} ns per env and plant substep)"

@@ -1,7 +1,7 @@
 """PivotEnv-v0: gravity pivoting of a grasped object by controlling the grasp force.
 
-The env class is a thin layer over :class:`pivot_gym.task.TaskBatch` with one env (the task
-logic is written once, batched, and shared with :class:`pivot_gym.vector.PivotVectorEnv`).
+The env class is a thin layer over :class:`pivot_gym.task_batch.TaskBatch` with one env (the
+task logic is written once, batched, and shared with :class:`pivot_gym.vector.PivotVectorEnv`).
 Drawing lives in :mod:`pivot_gym.render`, imported on the first ``render()``.
 """
 
@@ -14,18 +14,19 @@ import numpy as np
 
 from pivot_gym.params import PARAM_VECTOR_FIELDS, PlantParams
 from pivot_gym.reference import Reference
-from pivot_gym.task import (
+from pivot_gym.spaces import observation_bounds
+from pivot_gym.task_batch import TaskBatch
+from pivot_gym.task_config import TaskConfig
+from pivot_gym.task_kernels import (
     E_GOAL,
     E_THETA0,
     O_FORCE,
     O_OVERSHOOT,
+    O_REWARD,
     O_SLIP,
     O_SUCCESS,
     O_TERMINATED,
     O_TRACK_ERR,
-    TaskBatch,
-    TaskConfig,
-    observation_bounds,
 )
 
 __all__ = ["PivotEnv", "make_config"]
@@ -214,7 +215,7 @@ class PivotEnv(gym.Env[np.ndarray, np.ndarray]):
         }
         if self.render_mode == "human":
             self.render()
-        return batch.obs[0].copy(), out[0], out[O_TERMINATED] != 0.0, False, info
+        return batch.obs[0].copy(), out[O_REWARD], out[O_TERMINATED] != 0.0, False, info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:

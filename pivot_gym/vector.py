@@ -3,7 +3,7 @@
 ``gymnasium.make_vec("PivotEnv-v0", num_envs=N, vectorization_mode="vector_entry_point")``
 returns it. Each env has its own parameters (drawn per episode, as in PivotEnv); the physics is
 the one :func:`pivot_gym.plant.advance` call over all N, the task logic is
-:class:`pivot_gym.task.TaskBatch` (shared with the scalar env). It behaves like
+:class:`pivot_gym.task_batch.TaskBatch` (shared with the scalar env). It behaves like
 ``SyncVectorEnv`` over PivotEnv-v0 with next-step autoreset: after a sub-env terminates or is
 truncated, the next ``step`` ignores its action, resets it and returns its first observation
 with reward 0, ``terminated = truncated = False``, and its reset info (masked by ``_key``).
@@ -19,26 +19,13 @@ from gymnasium.vector.utils import batch_space
 
 from pivot_gym.env import action_space, make_config, observation_space
 from pivot_gym.registration import DEFAULT_MAX_EPISODE_STEPS
-from pivot_gym.task import (
-    E_STEPS,
-    O_FORCE,
-    O_OVERSHOOT,
-    O_REWARD,
-    O_SLIP,
-    O_SUCCESS,
-    O_TERMINATED,
-    O_TRACK_ERR,
-    TaskBatch,
-)
+from pivot_gym.task_batch import TaskBatch
+from pivot_gym.task_kernels import E_STEPS, O_REWARD, O_SUCCESS, O_TERMINATED, OUT_INDEX
 
 __all__ = ["PivotVectorEnv"]
 
-_STEP_INFO = (
-    ("tracking_error", O_TRACK_ERR),
-    ("slip", O_SLIP),
-    ("force", O_FORCE),
-    ("overshoot", O_OVERSHOOT),
-)
+# Step info keys that are columns of TaskBatch.out of the same name.
+_STEP_INFO = tuple((key, OUT_INDEX[key]) for key in ("tracking_error", "slip", "force", "overshoot"))
 
 
 def _scatter(info: dict[str, Any], idx: np.ndarray, n: int, into: dict[str, Any]) -> None:
@@ -219,5 +206,5 @@ class PivotVectorEnv(VectorEnv):
 
     @property
     def plant_params(self) -> np.ndarray:
-        """The episodes' true parameters (num_envs, 7) in PARAM_VECTOR_FIELDS order, a copy."""
+        """The episodes' true parameters (num_envs, N_PARAMS), columns by params.PARAM_INDEX, a copy."""
         return self._batch.params.copy()

@@ -19,9 +19,10 @@ from pivot_gym.env import PivotEnv
 from pivot_gym.params import PARAM_VECTOR_FIELDS
 from pivot_gym.reference import Reference
 from pivot_gym.spaces import OBS_FIELDS, OBS_INDEX, action_to_force, force_to_action
-from pivot_gym.task import DEFAULT_RANDOMIZATION, TaskConfig, _map_actions, _reference_table
+from pivot_gym.task_config import DEFAULT_RANDOMIZATION, TaskConfig
+from pivot_gym.task_kernels import map_actions, reference_table
+from pivot_gym.units import DEG
 
-DEG = math.pi / 180.0
 ENV_ID = "PivotEnv-v0"
 
 
@@ -168,7 +169,7 @@ def test_observation_matches_state_and_reference() -> None:
         s = env.unwrapped.plant_state
         t = k * 0.01
         r = ref(t)
-        expect = [
+        expect = [  # the documented positions (PivotEnv docstring, Num column), on purpose
             s[0],
             s[2],
             r.theta,
@@ -189,7 +190,7 @@ def test_observation_matches_state_and_reference() -> None:
 @pytest.mark.parametrize("tracking", [True, False])
 def test_reference_table_equals_closed_form(tracking: bool) -> None:
     cfg = TaskConfig(tracking=tracking, move_time=1.3, lambda0=4.0)
-    table = _reference_table(cfg)
+    table = reference_table(cfg)
     rng = np.random.default_rng(1)
     for theta_0, goal in rng.uniform(-1.5, 1.5, (5, 2)):
         ref = cfg.reference(theta_0, goal)
@@ -278,7 +279,7 @@ def test_randomize_other_parameters_and_pin_by_options() -> None:
 @given(st.floats(-1e6, 1e6, allow_nan=False), st.sampled_from([True, False]))
 def test_action_mapping_equals_spaces(a: float, normalized: bool) -> None:
     out = np.zeros(1)
-    assert _map_actions(np.array([a]), 37.5, normalized, out) == -1
+    assert map_actions(np.array([a]), 37.5, normalized, out) == -1
     assert out[0] == action_to_force(np.array([a]), 37.5, normalized)[0]
 
 

@@ -12,10 +12,12 @@ from gymnasium.vector import AutoresetMode
 
 import pivot_gym  # noqa: F401  (registers PivotEnv-v0)
 from pivot_gym import THESIS_TABLE_3_1, plant
+from pivot_gym.params import PARAM_INDEX
 from pivot_gym.spaces import OBS_INDEX
+from pivot_gym.task_kernels import E_STEPS
+from pivot_gym.units import DEG
 from pivot_gym.vector import PivotVectorEnv
 
-DEG = math.pi / 180.0
 ENV_ID = "PivotEnv-v0"
 
 
@@ -133,7 +135,7 @@ def test_autoreset_next_step_semantics() -> None:
     assert list(info["_known_params"]) == [True, False, False]
     assert list(info["_tracking_error"]) == [False, True, True]
     assert info["theta_0"][0] == venv.plant_state[0, 0]
-    assert obs[1, OBS_INDEX["time"]] == pytest.approx(0.01 * (venv._batch.episode[1, 3]))
+    assert obs[1, OBS_INDEX["time"]] == pytest.approx(0.01 * venv._batch.episode[1, E_STEPS])
 
 
 def test_truncation_at_max_episode_steps() -> None:
@@ -165,7 +167,7 @@ def test_per_env_randomization_and_determinism() -> None:
     mu = ia["privileged"]["mu_tors"]
     assert np.array_equal(mu, ib["privileged"]["mu_tors"])
     assert len(set(mu.tolist())) == 16 and np.all((mu >= 0.5e-3) & (mu <= 1e-3))
-    assert np.array_equal(a.plant_params[:, 5], mu)
+    assert np.array_equal(a.plant_params[:, PARAM_INDEX["mu_tors"]], mu)
     actions = np.random.default_rng(0).uniform(-1, 1, (100, 16, 1))
     for act in actions:
         ra, rb = a.step(act), b.step(act)

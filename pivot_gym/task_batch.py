@@ -1,0 +1,200 @@
+"""The state of N PivotEnv-v0 envs and the batched operations on it: reset, step, observe.
+
+Both envs hold a :class:`TaskBatch`: the scalar :class:`~pivot_gym.env.PivotEnv` with N = 1,
+:class:`~pivot_gym.vector.PivotVectorEnv` with N = num_envs, so the task logic is written once.
+One step is three kernel calls over the whole batch (:mod:`pivot_gym.task_kernels` and
+:func:`pivot_gym.plant.advance`, the only copy of the dynamics); a reset draws new episodes with
+:class:`~pivot_gym.randomization.EpisodeSampler`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from pivot_gym.params import P_L_CENTER, PARAM_INDEX, PARAM_VECTOR_FIELDS
+from pivot_gym.plant import N_STATE, N_WRENCH, S_THETA, S_Y, W_FORCE, W_TORQUE, advance, as_param_matrix
+from pivot_gym.randomization import RANDOM_INDEX, EpisodeSampler
+from pivot_gym.spaces import N_OBS, OBS_THETA_REF, observation_bounds
+from pivot_gym.task_config import TaskConfig
+from pivot_gym.task_kernels import (
+    E_GOAL,
+    E_MAX_OVER,
+    E_STEPS,
+    E_THETA0,
+    EPISODE_FIELDS,
+    OUT_FIELDS,
+    finish,
+    kernel_constants,
+    map_actions,
+    observe,
+    reference_table,
+)
+
+__all__ = ["KNOWN_PARAM_FIELDS", "TaskBatch"]
+
+# What a model-based controller may know (thesis ch. 4, assumptions 1 and 5): all but mu_tors.
+KNOWN_PARAM_FIELDS = tuple(f for f in PARAM_VECTOR_FIELDS if f != "mu_tors")
+# Draw-matrix columns of the plant parameters, in PARAM_VECTOR_FIELDS order.
+_PARAM_DRAW_COLUMNS = np.array([RANDOM_INDEX[name] for name in PARAM_VECTOR_FIELDS])
+
+
+def _load_column(name: str, value: object, n: int) -> np.ndarray:
+    """One column of the external load as float64 (n,): a real scalar (every env) or shape (n,)."""
+    if isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"external {name} must be a real number, got {value!r}")
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise TypeError(f"external {name} must be a real number or an array of them, got {value!r}") from None
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    elif arr.shape != (n,):
+        raise ValueError(f"external {name} must be a scalar or have shape ({n},), got shape {arr.shape}")
+    bad = np.flatnonzero(~np.isfinite(arr))
+    if bad.size:
+        where = "" if n == 1 else f" (env {bad[0]})"
+        raise ValueError(f"external {name} must be finite, got {float(arr[bad[0]])!r}{where}")
+    return arr
+
+
+class TaskBatch:
+    """State of N envs and the batched operations on it: reset (sample), step, observe.
+
+    Arrays (all float64 unless said), each in its named layout: ``params`` (N, N_PARAMS)
+    PARAM_VECTOR_FIELDS, ``state`` (N, N_STATE) plant.STATE_FIELDS, ``force`` (N,) last applied
+    force, ``friction`` (N, N_WRENCH) plant.WRENCH_FIELDS: total friction of the last plant
+    substep (0 after reset), ``external`` (N, N_WRENCH): the external load at the contact (see
+    :meth:`set_external_load`), ``episode`` (N, len(EPISODE_FIELDS)), ``obs`` (N, N_OBS) float32
+    spaces.OBS_FIELDS, ``out`` (N, len(OUT_FIELDS)): the results of the last step.
+    """
+
+    def __init__(self, config: TaskConfig, num_envs: int) -> None:
+        if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        n = int(num_envs)
+        self.config = config
+        self.n = n
+        self.params = as_param_matrix(config.params, n).copy()
+        self.state = np.zeros((n, N_STATE))
+        self._next_state = np.zeros((n, N_STATE))
+        self.friction = np.zeros((n, N_WRENCH))
+        self.external = np.zeros((n, N_WRENCH))
+        self.force = np.zeros(n)
+        self._actions = np.zeros(n)
+        self.episode = np.zeros((n, len(EPISODE_FIELDS)))
+        self.obs = np.zeros((n, N_OBS), dtype=np.float32)
+        self.out = np.zeros((n, len(OUT_FIELDS)))
+        self.table = reference_table(config)
+        self.consts = kernel_constants(config)
+        self.obs_low, self.obs_high = observation_bounds(config.force_limit)
+        self.sampler = EpisodeSampler(config)
+        self._model = config.model_code
+        self._dt = config.plant_dt
+        self._substeps = config.substeps
+        self._force_limit = config.force_limit
+        self._normalized = config.normalized_action
+
+    # ---- reset ------------------------------------------------------------------------------
+    def reset(self, rng: np.random.Generator, idx: np.ndarray, options: Mapping[str, object] | None) -> None:
+        """Start new episodes for the envs in idx (int64 index array), drawn from rng."""
+        pinned = self.sampler.check_options(options, len(idx))
+        values = self.sampler.draw(rng, len(idx), pinned)
+        theta0 = values[:, RANDOM_INDEX["theta_0"]]
+        self.params[idx] = values[:, _PARAM_DRAW_COLUMNS]
+        self.state[idx] = 0.0
+        self.state[idx, S_THETA] = theta0
+        self.force[idx] = 0.0
+        self.friction[idx] = 0.0
+        self.external[idx] = 0.0
+        self.episode[idx, E_THETA0] = theta0
+        self.episode[idx, E_GOAL] = values[:, RANDOM_INDEX["theta_goal"]]
+        self.episode[idx, E_MAX_OVER] = 0.0
+        self.episode[idx, E_STEPS] = 0.0
+        self.out[idx] = 0.0
+        observe(
+            idx, self.state, self.force, self.episode, self.consts, self.table, self.obs_low, self.obs_high, self.obs
+        )
+
+    def episode_info(self, idx: np.ndarray) -> dict[str, object]:
+        """Per-episode information for a controller (arrays of len(idx)); see docs/env.md."""
+        cfg = self.config
+        n = len(idx)
+        return {
+            "known_params": {name: self.params[idx, PARAM_INDEX[name]] for name in KNOWN_PARAM_FIELDS},
+            "privileged": {"mu_tors": self.params[idx, PARAM_INDEX["mu_tors"]]},
+            "theta_0": self.episode[idx, E_THETA0].copy(),
+            "theta_goal": self.episode[idx, E_GOAL].copy(),
+            "reference": {k: np.full(n, v) for k, v in cfg.reference_settings.items()},
+            "control_period": np.full(n, cfg.control_period),
+            "substeps": np.full(n, cfg.substeps),
+            "force_limit": np.full(n, cfg.force_limit),
+            "normalized_action": np.full(n, cfg.normalized_action),
+            "model": np.full(n, cfg.model, dtype=object),
+        }
+
+    def snapshot(self, i: int) -> dict[str, float]:
+        """What the renderer draws for env i: pose, reference, goal and force (SI)."""
+        ep = self.episode[i]
+        return {
+            "theta": float(self.state[i, S_THETA]),
+            "y": float(self.state[i, S_Y]),
+            "theta_ref": float(self.obs[i, OBS_THETA_REF]),
+            "theta_goal": float(ep[E_GOAL]),
+            "force": float(self.force[i]),
+            "force_limit": self.config.force_limit,
+            "l_center": float(self.params[i, P_L_CENTER]),
+            "time": float(ep[E_STEPS]) * self.config.control_period,
+        }
+
+    def set_external_load(self, force: object, torque: object) -> None:
+        """Set the external load on the object, applied over every plant substep from the next
+        :meth:`step` on until changed; :meth:`reset` zeroes it for the envs it resets.
+
+        ``force`` (N, along the grasp axis y) and ``torque`` (N*m, about it) act at the contact,
+        added to gravity's load as in :func:`pivot_gym.plant.step` (thesis Figs. 3.10/3.15 scenarios).
+        Each is a real scalar (every env) or an array of shape (N,). Both are validated before
+        anything changes; a non-finite value or a wrong shape raises naming it.
+        """
+        f = _load_column("force", force, self.n)
+        tau = _load_column("torque", torque, self.n)
+        self.external[:, W_FORCE] = f
+        self.external[:, W_TORQUE] = tau
+
+    # ---- step -------------------------------------------------------------------------------
+    def step(self, actions: np.ndarray) -> None:
+        """One control period for all envs; actions (N,) float64.
+
+        Results are in ``obs`` and ``out``; a non-finite action raises before anything changes.
+        """
+        bad = map_actions(actions, self._force_limit, self._normalized, self.force)
+        if bad >= 0:
+            where = "" if self.n == 1 else f" (env {bad})"
+            raise ValueError(f"action {actions[bad]!r}{where} is not finite; actions must be real numbers")
+        advance(
+            self._model,
+            self.params,
+            self.state,
+            self.force,
+            self._dt,
+            self._substeps,
+            self.external,
+            self._next_state,
+            self.friction,
+        )
+        old = self.state
+        self.state = self._next_state
+        self._next_state = old
+        finish(
+            old,
+            self.state,
+            self.force,
+            self.episode,
+            self.consts,
+            self.table,
+            self.obs_low,
+            self.obs_high,
+            self.obs,
+            self.out,
+        )

@@ -1,0 +1,262 @@
+"""Every setting of the PivotEnv-v0 task, validated once when an env is built.
+
+:class:`TaskConfig` holds the keyword arguments of both envs (the single place their defaults
+live), :class:`RewardWeights` the reward terms, and the ``randomize`` ranges of the quantities
+drawn per episode (:data:`RANDOMIZABLE`). Angles are rad, lengths m, forces N, times s; the
+reward weights are stated per degree and per millimetre because those are the scales of the task
+(tolerances of 1 deg and 0.5 mm). docs/env.md gives the reasons for every default.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from pivot_gym.params import PARAM_VECTOR_FIELDS, THESIS_TABLE_3_1, PlantParams
+from pivot_gym.plant import MODELS
+from pivot_gym.reference import Reference
+from pivot_gym.spaces import DEFAULT_CONTROL_PERIOD, DEFAULT_FORCE_LIMIT, DEFAULT_SUBSTEPS
+from pivot_gym.units import DEG, MM
+
+__all__ = [
+    "ANGLE_FIELDS",
+    "DEFAULT_MIN_MOVE",
+    "DEFAULT_RANDOMIZATION",
+    "OPTION_KEYS",
+    "RANDOMIZABLE",
+    "RewardWeights",
+    "TaskConfig",
+    "check_angle",
+    "check_param_value",
+    "real_number",
+]
+
+ANGLE_FIELDS = ("theta_0", "theta_goal")
+# Everything that is drawn per episode, in the column order of the uniform draws.
+RANDOMIZABLE = (*PARAM_VECTOR_FIELDS, *ANGLE_FIELDS)
+# reset(options=...) may pin any of these, nothing else.
+OPTION_KEYS = RANDOMIZABLE
+
+# Thesis scenario (Tables 5.1/5.2): theta_0 = 27 deg -> theta_d = 0 deg. Used for an angle whose
+# randomization is switched off with ``randomize={"theta_0": None}``.
+THESIS_THETA_0 = 27.0 * DEG
+THESIS_THETA_GOAL = 0.0
+
+# Per-episode ranges (low, high), rad for angles. mu_tors covers the thesis's 0.643e-3 and
+# 0.85e-3 with margin on both sides; the angles straddle 27 deg -> 0 deg and keep the goal below
+# the start, as gravity turns the object downwards for theta in (-90, 90) deg (assumption 4).
+DEFAULT_RANDOMIZATION: dict[str, tuple[float, float]] = {
+    "mu_tors": (0.5e-3, 1.0e-3),
+    "theta_0": (15.0 * DEG, 45.0 * DEG),
+    "theta_goal": (-30.0 * DEG, 15.0 * DEG),
+}
+DEFAULT_MIN_MOVE = 15.0 * DEG  # drawn goals lie at least this far below the drawn start
+
+_HALF_PI = 0.5 * math.pi
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """Weights of the five reward terms (docs/env.md, "Rewards").
+
+    r = track * exp(-|theta - theta_ref| / track_scale)      tracking, in [0, track]
+        - effort * f_n / force_limit                         grip no harder than needed
+        - overshoot * (new overshoot past the goal, deg)     charged once, when it happens
+        - slip * |y_t - y_(t-1)| in mm                       slip during the step
+        - termination * [object lost or overshoot limit]     once, on the terminal step
+    """
+
+    track: float = 1.0
+    track_scale: float = 2.0 * DEG  # rad; 1 deg of error keeps 61 % of the tracking reward
+    effort: float = 0.5  # per step at force_limit (linear in the force)
+    overshoot: float = 20.0  # per degree
+    slip: float = 20.0  # per mm
+    termination: float = 100.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+                raise ValueError(f"reward_weights[{f.name!r}] must be a finite number, got {value!r}")
+            if value < 0:
+                raise ValueError(f"reward_weights[{f.name!r}] must be >= 0, got {value!r}")
+        if self.track_scale <= 0:
+            raise ValueError(f"reward_weights['track_scale'] must be > 0 rad, got {self.track_scale!r}")
+
+
+def real_number(name: str, value: object) -> float:
+    """value as a finite float; a bool, a non-number or NaN/inf raises naming it."""
+    if not isinstance(value, (int, float, np.integer, np.floating)) or isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be a real number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return v
+
+
+def check_param_value(base: PlantParams, name: str, value: float, where: str) -> None:
+    """Validate a physical parameter with the rules of params.py, naming where it came from."""
+    try:
+        base.replace(**{name: value})
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: {exc}") from None
+
+
+def check_angle(name: str, value: float, where: str) -> None:
+    """theta_0 in [-pi/2, pi/2], theta_goal in (-pi/2, pi/2).
+
+    Inside the open interval gravity turns the object towards smaller angles (thesis assumption 4);
+    at +-pi/2 its torque vanishes, a valid start (section 3.2.2 starts at 90 deg) but never a goal,
+    which must also lie strictly below the start (checked where both are known).
+    """
+    if name == "theta_0":
+        if not -_HALF_PI <= value <= _HALF_PI:
+            raise ValueError(
+                f"{where}: theta_0 must lie in [-pi/2, pi/2] rad: inside, gravity turns the object towards "
+                f"smaller angles (thesis assumption 4), at +-pi/2 its torque is zero (section 3.2.2); got {value!r}"
+            )
+    elif not -_HALF_PI < value < _HALF_PI:
+        raise ValueError(
+            f"{where}: {name} must lie in (-pi/2, pi/2) rad, where gravity turns the object "
+            f"towards smaller angles (thesis assumption 4); got {value!r}"
+        )
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """Every setting of the task; the keyword arguments of PivotEnv and PivotVectorEnv.
+
+    Angles in rad, lengths in m, forces in N, times in s. ``randomize`` maps any name of
+    ``RANDOMIZABLE`` to ``(low, high)``, a single value (pinned), or ``None`` (use ``params`` /
+    the thesis angle); it is merged over ``DEFAULT_RANDOMIZATION``. ``reward_weights`` is a
+    :class:`RewardWeights` or a dict of its fields (merged over the defaults).
+    """
+
+    params: PlantParams = THESIS_TABLE_3_1
+    model: str = "combined"
+    control_period: float = DEFAULT_CONTROL_PERIOD
+    substeps: int = DEFAULT_SUBSTEPS
+    force_limit: float = DEFAULT_FORCE_LIMIT
+    normalized_action: bool = True
+    lambda0: float = 2.5
+    move_time: float = 2.0
+    accel_fraction: float = 0.25
+    tracking: bool = True
+    randomize: Mapping[str, object] | None = None
+    min_move: float = DEFAULT_MIN_MOVE
+    reward_weights: RewardWeights | Mapping[str, float] | None = None
+    lost_slip: float = 5.0 * MM
+    overshoot_limit: float = 5.0 * DEG
+    success_angle_tol: float = 1.0 * DEG
+    success_overshoot_tol: float = 1.0 * DEG
+    success_slip_tol: float = 0.5 * MM
+    # Filled in __post_init__: validated (low, high) per RANDOMIZABLE name.
+    ranges: dict[str, tuple[float, float]] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.params, PlantParams):
+            raise TypeError(f"params must be a PlantParams, got {type(self.params).__name__}")
+        if self.model not in MODELS:
+            raise ValueError(f"unknown plant model {self.model!r}; choose one of {MODELS}")
+        for name in (
+            "control_period",
+            "force_limit",
+            "lost_slip",
+            "overshoot_limit",
+            "success_angle_tol",
+            "success_overshoot_tol",
+            "success_slip_tol",
+            "min_move",
+        ):
+            value = real_number(name, getattr(self, name))
+            if value < 0 or (value == 0 and name in ("control_period", "force_limit", "lost_slip")):
+                raise ValueError(f"{name} must be > 0, got {value!r}")
+            object.__setattr__(self, name, value)
+        if not isinstance(self.substeps, (int, np.integer)) or isinstance(self.substeps, bool) or self.substeps < 1:
+            raise ValueError(f"substeps must be a positive integer, got {self.substeps!r}")
+        object.__setattr__(self, "substeps", int(self.substeps))
+        for name in ("normalized_action", "tracking"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise TypeError(f"{name} must be a bool, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, bool(getattr(self, name)))
+        # Reference settings are validated by Reference itself.
+        self.reference(0.0, -1.0)
+        weights = self.reward_weights
+        if weights is None:
+            weights = RewardWeights()
+        elif isinstance(weights, Mapping):
+            unknown = set(weights) - {f.name for f in fields(RewardWeights)}
+            if unknown:
+                raise ValueError(
+                    f"unknown reward_weights key(s) {sorted(unknown)}; known: {[f.name for f in fields(RewardWeights)]}"
+                )
+            weights = RewardWeights(**weights)
+        elif not isinstance(weights, RewardWeights):
+            raise TypeError(f"reward_weights must be a RewardWeights or a dict, got {type(weights).__name__}")
+        object.__setattr__(self, "reward_weights", weights)
+        object.__setattr__(self, "ranges", self._validated_ranges())
+
+    def _validated_ranges(self) -> dict[str, tuple[float, float]]:
+        spec: dict[str, object] = dict(DEFAULT_RANDOMIZATION)
+        if self.randomize is not None:
+            if not isinstance(self.randomize, Mapping):
+                raise TypeError(f"randomize must be a dict, got {type(self.randomize).__name__}")
+            unknown = set(self.randomize) - set(RANDOMIZABLE)
+            if unknown:
+                raise ValueError(f"unknown randomize key(s) {sorted(unknown)}; known: {RANDOMIZABLE}")
+            spec.update(self.randomize)
+        base = {k: float(v) for k, v in self.params.as_dict().items()}
+        base.update(theta_0=THESIS_THETA_0, theta_goal=THESIS_THETA_GOAL)
+        ranges: dict[str, tuple[float, float]] = {}
+        for name in RANDOMIZABLE:
+            value = spec.get(name)
+            where = f"randomize[{name!r}] = {value!r}"
+            if value is None:
+                lo = hi = base[name]
+            elif isinstance(value, (tuple, list, np.ndarray)) and np.shape(value) == (2,):
+                lo, hi = real_number(f"{where}: low", value[0]), real_number(f"{where}: high", value[1])
+            elif isinstance(value, (tuple, list, np.ndarray)):
+                raise ValueError(f"{where}: expected (low, high), a single value or None")
+            else:
+                lo = hi = real_number(where, value)
+            if lo > hi:
+                raise ValueError(f"{where}: low > high")
+            for v in (lo, hi):
+                if name in ANGLE_FIELDS:
+                    check_angle(name, v, where)
+                else:
+                    check_param_value(self.params, name, v, where)
+            ranges[name] = (lo, hi)
+        (t0_lo, _), (g_lo, _) = ranges["theta_0"], ranges["theta_goal"]
+        if g_lo > t0_lo - self.min_move:
+            raise ValueError(
+                f"randomize: theta_goal low ({g_lo!r} rad) must lie at least min_move ({self.min_move!r} "
+                f"rad) below theta_0 low ({t0_lo!r} rad), or some drawn starts have no goal"
+            )
+        return ranges
+
+    @property
+    def model_code(self) -> int:
+        """The plant model as the kernels take it (its position in plant.MODELS)."""
+        return MODELS.index(self.model)
+
+    @property
+    def plant_dt(self) -> float:
+        """Plant step in s (control_period / substeps)."""
+        return self.control_period / self.substeps
+
+    @property
+    def reference_settings(self) -> dict[str, object]:
+        """Keyword arguments of :class:`~pivot_gym.reference.Reference` besides the angles."""
+        return {
+            "lambda0": self.lambda0,
+            "move_time": self.move_time,
+            "accel_fraction": self.accel_fraction,
+            "tracking": self.tracking,
+        }
+
+    def reference(self, theta_0: float, theta_goal: float) -> Reference:
+        return Reference(theta_0, theta_goal, **self.reference_settings)

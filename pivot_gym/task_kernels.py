@@ -1,0 +1,249 @@
+"""The numba kernels of the task step, and the layouts of the arrays they read and write.
+
+One env step is :func:`map_actions` (action -> grasp force), the plant
+(:func:`pivot_gym.plant.advance`) and :func:`finish` (reference, reward, termination, success,
+observation); :func:`observe` writes the first observation after a reset. They run over a batch
+of N envs so that N = 1 costs microseconds. Every array they take has a layout defined here by
+name (:mod:`pivot_gym.layout`): the task constants (:data:`CONST_FIELDS`, packed by
+:func:`kernel_constants`), the episode columns (:data:`EPISODE_FIELDS`), the per-step results
+(:data:`OUT_FIELDS`) and the reference table (:data:`REF_FIELDS`); plant states, parameters and
+observations use the layouts of plant.py, params.py and spaces.py.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from pivot_gym.layout import index_map, pack
+from pivot_gym.plant import S_OMEGA, S_THETA, S_VY, S_Y
+from pivot_gym.spaces import (
+    OBS_ALPHA_REF,
+    OBS_LAST_FORCE,
+    OBS_OMEGA,
+    OBS_OMEGA_REF,
+    OBS_SLIP_VY,
+    OBS_SLIP_Y,
+    OBS_THETA,
+    OBS_THETA_GOAL,
+    OBS_THETA_REF,
+    OBS_TIME,
+)
+from pivot_gym.task_config import TaskConfig
+from pivot_gym.units import DEG, MM
+
+__all__ = [
+    "CONST_FIELDS",
+    "CONST_INDEX",
+    "EPISODE_FIELDS",
+    "EPISODE_INDEX",
+    "OUT_FIELDS",
+    "OUT_INDEX",
+    "REF_FIELDS",
+    "REF_INDEX",
+    "finish",
+    "kernel_constants",
+    "map_actions",
+    "observe",
+    "reference_table",
+]
+
+# Task constants, SI: reward weights per rad / per m / per N (converted from the per-degree,
+# per-mm and per-force_limit weights of RewardWeights), tolerances, the control period.
+CONST_FIELDS = (
+    "w_track",
+    "track_scale",
+    "w_overshoot",
+    "w_slip",
+    "w_termination",
+    "w_effort",
+    "lost_slip",
+    "overshoot_limit",
+    "success_angle_tol",
+    "success_overshoot_tol",
+    "success_slip_tol",
+    "control_period",
+)
+CONST_INDEX = index_map(CONST_FIELDS)
+C_W_TRACK = CONST_INDEX["w_track"]
+C_TRACK_SCALE = CONST_INDEX["track_scale"]
+C_W_OVERSHOOT = CONST_INDEX["w_overshoot"]
+C_W_SLIP = CONST_INDEX["w_slip"]
+C_W_TERMINATION = CONST_INDEX["w_termination"]
+C_W_EFFORT = CONST_INDEX["w_effort"]
+C_LOST_SLIP = CONST_INDEX["lost_slip"]
+C_OVERSHOOT_LIMIT = CONST_INDEX["overshoot_limit"]
+C_SUCCESS_ANGLE_TOL = CONST_INDEX["success_angle_tol"]
+C_SUCCESS_OVERSHOOT_TOL = CONST_INDEX["success_overshoot_tol"]
+C_SUCCESS_SLIP_TOL = CONST_INDEX["success_slip_tol"]
+C_CONTROL_PERIOD = CONST_INDEX["control_period"]
+
+# Per-env episode columns: start and goal angle (rad), largest overshoot so far (rad), steps taken.
+EPISODE_FIELDS = ("theta_0", "theta_goal", "max_overshoot", "steps")
+EPISODE_INDEX = index_map(EPISODE_FIELDS)
+E_THETA0 = EPISODE_INDEX["theta_0"]
+E_GOAL = EPISODE_INDEX["theta_goal"]
+E_MAX_OVER = EPISODE_INDEX["max_overshoot"]
+E_STEPS = EPISODE_INDEX["steps"]
+
+# Per-env results of the last step; the last four are the step info keys of the same name.
+OUT_FIELDS = ("reward", "terminated", "success", "tracking_error", "slip", "force", "overshoot")
+OUT_INDEX = index_map(OUT_FIELDS)
+O_REWARD = OUT_INDEX["reward"]
+O_TERMINATED = OUT_INDEX["terminated"]
+O_SUCCESS = OUT_INDEX["success"]
+O_TRACK_ERR = OUT_INDEX["tracking_error"]
+O_SLIP = OUT_INDEX["slip"]
+O_FORCE = OUT_INDEX["force"]
+O_OVERSHOOT = OUT_INDEX["overshoot"]
+
+# Rows of the reference table: the fields of ReferenceSample for a unit move 0 -> 1.
+REF_FIELDS = ("theta", "omega", "alpha")
+REF_INDEX = index_map(REF_FIELDS)
+R_THETA = REF_INDEX["theta"]
+R_OMEGA = REF_INDEX["omega"]
+R_ALPHA = REF_INDEX["alpha"]
+_REF_LIMIT = {"theta": 1.0, "omega": 0.0, "alpha": 0.0}  # the unit move's final rest
+
+
+def kernel_constants(config: TaskConfig) -> np.ndarray:
+    """The CONST_FIELDS vector of a config, packed by name (the weights converted to SI once)."""
+    w = config.reward_weights
+    return pack(
+        CONST_FIELDS,
+        {
+            "w_track": w.track,
+            "track_scale": w.track_scale,
+            "w_overshoot": w.overshoot / DEG,
+            "w_slip": w.slip / MM,
+            "w_termination": w.termination,
+            "w_effort": w.effort / config.force_limit,
+            "lost_slip": config.lost_slip,
+            "overshoot_limit": config.overshoot_limit,
+            "success_angle_tol": config.success_angle_tol,
+            "success_overshoot_tol": config.success_overshoot_tol,
+            "success_slip_tol": config.success_slip_tol,
+            "control_period": config.control_period,
+        },
+    )
+
+
+def reference_table(config: TaskConfig) -> np.ndarray:
+    """(k, REF_FIELDS) reference of a unit move 0 -> 1 at t = k * control_period.
+
+    The reference is affine in the move (theta_m = theta_0 + (theta_d - theta_0) u(t)), so one
+    table serves every episode and env. Past ``move_time + 40 / lambda0`` the filter transient is
+    below 1e-16 and the table ends in its exact limit (1, 0, 0), used for every later step.
+    """
+    limit = pack(REF_FIELDS, _REF_LIMIT)[None, :]
+    if not config.tracking:
+        return limit
+    n = math.ceil((config.move_time + 40.0 / config.lambda0) / config.control_period) + 1
+    sample = config.reference(0.0, 1.0)(np.arange(n) * config.control_period)
+    table = np.stack([getattr(sample, name) for name in REF_FIELDS], axis=1)
+    return np.ascontiguousarray(np.vstack([table, limit]))
+
+
+@njit(cache=True)
+def map_actions(actions, force_limit, normalized, out):
+    """Write the clipped grasp force of every action into out; return the index of the first
+    non-finite action (nothing written) or -1. Same arithmetic as spaces.action_to_force."""
+    n = actions.shape[0]
+    for i in range(n):
+        if not math.isfinite(actions[i]):
+            return i
+    for i in range(n):
+        a = actions[i]
+        f = force_limit * (a + 1.0) * 0.5 if normalized else a
+        out[i] = min(max(f, 0.0), force_limit)
+    return -1
+
+
+@njit(cache=True)
+def _put(obs, i, j, value, low, high):
+    """obs[i, j] = value clipped to the observation bounds of field j."""
+    obs[i, j] = min(max(value, low[j]), high[j])
+
+
+@njit(cache=True)
+def _write_obs(i, theta, omega, theta0, goal, u, y, vy, force, t, low, high, obs):
+    delta = goal - theta0
+    _put(obs, i, OBS_THETA, theta, low, high)
+    _put(obs, i, OBS_OMEGA, omega, low, high)
+    _put(obs, i, OBS_THETA_REF, theta0 + delta * u[R_THETA], low, high)
+    _put(obs, i, OBS_OMEGA_REF, delta * u[R_OMEGA], low, high)
+    _put(obs, i, OBS_ALPHA_REF, delta * u[R_ALPHA], low, high)
+    _put(obs, i, OBS_THETA_GOAL, goal, low, high)
+    _put(obs, i, OBS_SLIP_Y, y, low, high)
+    _put(obs, i, OBS_SLIP_VY, vy, low, high)
+    _put(obs, i, OBS_LAST_FORCE, force, low, high)
+    _put(obs, i, OBS_TIME, t, low, high)
+
+
+@njit(cache=True)
+def observe(idx, state, force, episode, consts, table, low, high, obs):
+    """Observation rows of the envs in idx (used right after a reset)."""
+    last = table.shape[0] - 1
+    period = consts[C_CONTROL_PERIOD]
+    for i in idx:
+        k = episode[i, E_STEPS]
+        _write_obs(
+            i,
+            state[i, S_THETA],
+            state[i, S_OMEGA],
+            episode[i, E_THETA0],
+            episode[i, E_GOAL],
+            table[min(int(k), last)],
+            state[i, S_Y],
+            state[i, S_VY],
+            force[i],
+            k * period,
+            low,
+            high,
+            obs,
+        )
+
+
+@njit(cache=True)
+def finish(state_old, state_new, force, episode, consts, table, low, high, obs, out):
+    """After the plant step: advance the step count, evaluate the reference, reward,
+    termination and success, and write observations (clipped to low/high) and the results."""
+    w_track, track_scale = consts[C_W_TRACK], consts[C_TRACK_SCALE]
+    w_over, w_slip = consts[C_W_OVERSHOOT], consts[C_W_SLIP]
+    w_term, w_effort = consts[C_W_TERMINATION], consts[C_W_EFFORT]
+    lost_slip, over_limit = consts[C_LOST_SLIP], consts[C_OVERSHOOT_LIMIT]
+    tol_angle, tol_over = consts[C_SUCCESS_ANGLE_TOL], consts[C_SUCCESS_OVERSHOOT_TOL]
+    tol_slip, period = consts[C_SUCCESS_SLIP_TOL], consts[C_CONTROL_PERIOD]
+    last = table.shape[0] - 1
+    for i in range(state_new.shape[0]):
+        k = episode[i, E_STEPS] + 1.0
+        episode[i, E_STEPS] = k
+        u = table[min(int(k), last)]
+        theta0 = episode[i, E_THETA0]
+        goal = episode[i, E_GOAL]
+        theta, y, omega, vy = state_new[i, S_THETA], state_new[i, S_Y], state_new[i, S_OMEGA], state_new[i, S_VY]
+        err = theta - (theta0 + (goal - theta0) * u[R_THETA])
+        over_old = episode[i, E_MAX_OVER]
+        over = max(over_old, goal - theta)
+        episode[i, E_MAX_OVER] = over
+        lost = not abs(y) <= lost_slip  # NaN counts as lost
+        terminated = lost or over > over_limit
+        reward = (
+            w_track * math.exp(-abs(err) / track_scale)
+            - w_over * (over - over_old)
+            - w_slip * abs(y - state_old[i, S_Y])
+            - w_effort * force[i]
+        )
+        if terminated:
+            reward -= w_term
+        success = (abs(theta - goal) <= tol_angle) and over <= tol_over and abs(y) <= tol_slip and not lost
+        out[i, O_REWARD] = reward
+        out[i, O_TERMINATED] = 1.0 if terminated else 0.0
+        out[i, O_SUCCESS] = 1.0 if success else 0.0
+        out[i, O_TRACK_ERR] = err
+        out[i, O_SLIP] = y
+        out[i, O_FORCE] = force[i]
+        out[i, O_OVERSHOOT] = over
+        _write_obs(i, theta, omega, theta0, goal, u, y, vy, force[i], k * period, low, high, obs)
