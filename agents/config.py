@@ -3,14 +3,22 @@
 One YAML file per algorithm, keyed by env id, as rl-zoo3 reads them, so
 ``python -m rl_zoo3.train --algo ppo --env PivotEnv-v0 --gym-packages pivot_gym
 --conf-file configs/ppo.yml`` trains the same thing as ``pivot-gym train --algo ppo``.
-Every key must be a zoo key we support or a keyword argument of the algorithm's constructor:
-an unknown key raises, naming the key and the file (no ``**kwargs`` swallowing, no ``eval``).
+Every key must be a zoo key we support or a keyword argument of the algorithm's constructor that
+a YAML file can set; values are checked against the constructor's type annotations and ranges,
+and the whole configuration is tried on one env before anything trains. An error names the file,
+the key and the value (:class:`ConfigError`).
 """
 
 from __future__ import annotations
 
 import copy
 import inspect
+import math
+import re
+import sys
+import types
+import typing
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -22,8 +30,18 @@ from pivot_gym.configs import CONFIG_DIR
 if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
 
-__all__ = ["ALGOS", "TrainConfig", "algo_class", "algo_name", "linear_schedule", "load_train_config"]
+__all__ = [
+    "ALGOS",
+    "ConfigError",
+    "TrainConfig",
+    "algo_class",
+    "algo_name",
+    "linear_schedule",
+    "load_train_config",
+    "load_yaml",
+]
 
+ALGOS = ("ppo", "sac")
 # Zoo keys that are not algorithm arguments and that `pivot-gym train` implements.
 ZOO_KEYS = {"n_envs", "n_timesteps", "policy", "normalize", "env_kwargs"}
 # Zoo keys that `pivot-gym train` does not implement (they would silently do nothing).
@@ -36,6 +54,52 @@ UNSUPPORTED_ZOO_KEYS = {
     "noise_std",
     "monitor_kwargs",
 }
+# Constructor arguments that `pivot-gym train` sets itself, with where to set them instead.
+SET_BY_TRAIN = {
+    "env": "the env id is the YAML section / --env",
+    "policy": "use the zoo key 'policy'",
+    "seed": "use --seed",
+    "device": "training runs on the CPU",
+    "tensorboard_log": "logs go to <run>/tb",
+    "verbose": "use --verbose",
+    "_init_setup_model": "internal to stable-baselines3",
+}
+# Arguments that take a Python object no YAML file can spell.
+NOT_FROM_YAML = {"replay_buffer_class", "replay_buffer_kwargs", "rollout_buffer_class", "rollout_buffer_kwargs"}
+SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
+MAX_ENVS = 256  # more training envs than this on a workstation is a typo, not a plan
+NORMALIZE_KEYS = {"norm_obs", "norm_reward", "clip_obs", "clip_reward", "epsilon"}
+
+
+class ConfigError(ValueError):
+    """A training configuration that cannot work; the message names the file, key and value."""
+
+
+class _Yaml12Loader(yaml.SafeLoader):
+    """SafeLoader that reads floats as YAML 1.2 does: ``1e-3`` is a number, not the string "1e-3"."""
+
+
+_Yaml12Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(
+        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+        |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+        |\.[0-9_]+(?:[eE][-+][0-9]+)?
+        |[-+]?\.(?:inf|Inf|INF)
+        |\.(?:nan|NaN|NAN))$""",
+        re.X,
+    ),
+    list("-+0123456789."),
+)
+
+
+def load_yaml(path: Path) -> Any:
+    """A YAML file with YAML 1.2 number spellings; a syntax error names the file."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return yaml.load(fh, Loader=_Yaml12Loader)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML ({exc})") from None
 
 
 def algo_class(algo: str) -> type[BaseAlgorithm]:
@@ -49,9 +113,6 @@ def algo_class(algo: str) -> type[BaseAlgorithm]:
         raise ValueError(f"unknown algorithm {algo!r}; choose one of {ALGOS}") from None
 
 
-ALGOS = ("ppo", "sac")
-
-
 def algo_name(model: Any) -> str:
     """The name in ALGOS of an SB3 model's algorithm."""
     for algo in ALGOS:
@@ -60,13 +121,74 @@ def algo_name(model: Any) -> str:
     raise ValueError(f"{type(model).__name__} is not one of {ALGOS}")
 
 
-def linear_schedule(initial: float):
+def linear_schedule(initial: float) -> Callable[[float], float]:
     """rl-zoo3's ``lin_<value>``: decays linearly from ``initial`` to 0 over training."""
 
     def schedule(progress_remaining: float) -> float:
         return progress_remaining * initial
 
     return schedule
+
+
+def parse_schedule(where: str, value: object) -> float | str:
+    """A number, or ``lin_<positive number>`` exactly (``lin_1e-3_5`` and ``exp_1e-3`` are errors)."""
+    if isinstance(value, bool):
+        raise ConfigError(f"{where}: expected a number or 'lin_<number>', got {value!r}")
+    if isinstance(value, (int, float)):
+        if not math.isfinite(value) or value < 0:
+            raise ConfigError(f"{where}: must be a finite number >= 0, got {value!r}")
+        return float(value)
+    if isinstance(value, str):
+        match = re.fullmatch(r"lin_([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)", value)
+        if match and math.isfinite(float(match.group(1))) and float(match.group(1)) > 0:
+            return value
+    raise ConfigError(f"{where}: expected a number or 'lin_<positive number>', got {value!r}")
+
+
+def _conforms(value: object, hint: Any) -> bool:
+    """Whether a YAML value fits a constructor annotation (the subset SB3 uses)."""
+    if hint is Any or hint is inspect.Parameter.empty:
+        return True
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        return any(_conforms(value, arg) for arg in typing.get_args(hint))
+    if hint is type(None):
+        return value is None
+    if hint is bool:
+        return isinstance(value, bool)
+    if hint is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if hint is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if hint is str:
+        return isinstance(value, str)
+    if origin is dict or hint is dict:
+        return isinstance(value, dict)
+    if origin in (tuple, list) or hint in (tuple, list):
+        args = [a for a in typing.get_args(hint) if a is not Ellipsis]
+        if not isinstance(value, (list, tuple)):
+            return False
+        if origin is tuple and args and len(args) == len(value) and Ellipsis not in typing.get_args(hint):
+            return all(_conforms(v, a) for v, a in zip(value, args, strict=True))
+        return not args or all(_conforms(v, args[0]) for v in value)
+    if typing.get_origin(hint) is typing.Literal:
+        return value in typing.get_args(hint)
+    return False  # a callable, a class, a module...: nothing a YAML value can be
+
+
+_POSITIVE_INT = {"n_steps", "batch_size", "n_epochs", "buffer_size", "gradient_steps", "learning_starts"}
+_UNIT_INTERVAL = {"gamma", "gae_lambda", "tau"}
+_NONNEGATIVE = {"ent_coef", "vf_coef", "max_grad_norm", "target_kl"}
+
+
+def _check_range(where: str, key: str, value: object) -> None:
+    if key in _POSITIVE_INT and isinstance(value, int) and value < (0 if key == "learning_starts" else 1):
+        raise ConfigError(f"{where}: must be >= {0 if key == 'learning_starts' else 1}, got {value!r}")
+    if key in _UNIT_INTERVAL and isinstance(value, (int, float)) and not 0 <= value <= 1:
+        raise ConfigError(f"{where}: must lie in [0, 1], got {value!r}")
+    numeric = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if key in _NONNEGATIVE and numeric and (not math.isfinite(value) or value < 0):  # type: ignore[arg-type]
+        raise ConfigError(f"{where}: must be a finite number >= 0, got {value!r}")
 
 
 @dataclass
@@ -87,11 +209,10 @@ class TrainConfig:
         """Constructor kwargs with zoo conventions resolved (``lin_3e-4`` schedules, lists->tuples)."""
         out: dict[str, Any] = {}
         for key, value in self.algo_kwargs.items():
-            if key in ("learning_rate", "clip_range", "clip_range_vf") and isinstance(value, str):
-                kind, _, number = value.partition("_")
-                if kind != "lin":
-                    raise ValueError(f"{self.source}: {key}={value!r}: only 'lin_<value>' schedules are supported")
-                value = linear_schedule(float(number))
+            if key in SCHEDULE_KEYS:
+                value = parse_schedule(f"{self.source}: {key}", value)
+                if isinstance(value, str):
+                    value = linear_schedule(float(value[len("lin_") :]))
             if key == "train_freq" and isinstance(value, list):
                 value = tuple(value)
             # SB3 mutates some of these (e.g. adds use_sde to policy_kwargs): hand it a copy.
@@ -99,51 +220,138 @@ class TrainConfig:
         return out
 
 
+def _whole_number(where: str, value: object, low: int, high: int | None = None) -> int:
+    ok = isinstance(value, int) or (isinstance(value, float) and math.isfinite(value) and value.is_integer())
+    if isinstance(value, bool) or not ok:
+        raise ConfigError(f"{where}: expected a whole number, got {value!r}")
+    number = int(value)  # type: ignore[call-overload]
+    if number < low or (high is not None and number > high):
+        span = f"between {low} and {high}" if high is not None else f">= {low}"
+        raise ConfigError(f"{where}: must be {span}, got {value!r}")
+    return number
+
+
+def _normalize_kwargs(where: str, normalize: object, gamma: object) -> dict[str, Any] | None:
+    if normalize is True:
+        kwargs: dict[str, Any] = {}
+    elif normalize is False or normalize is None:
+        return None
+    elif isinstance(normalize, dict):
+        bad = set(normalize) - NORMALIZE_KEYS
+        if bad:
+            raise ConfigError(f"{where}: unknown key(s) {sorted(bad)} (allowed: {sorted(NORMALIZE_KEYS)})")
+        for key, value in normalize.items():
+            want_bool = key in ("norm_obs", "norm_reward")
+            if want_bool != isinstance(value, bool) or not (want_bool or isinstance(value, (int, float))):
+                raise ConfigError(f"{where}.{key}: expected {'true/false' if want_bool else 'a number'}, got {value!r}")
+            if not want_bool and (not math.isfinite(value) or value <= 0):
+                raise ConfigError(f"{where}.{key}: must be a finite number > 0, got {value!r}")
+        kwargs = dict(normalize)
+    else:
+        raise ConfigError(f"{where}: must be true/false or a mapping, got {normalize!r}")
+    if gamma is not None:
+        kwargs["gamma"] = gamma  # as rl-zoo3 does
+    return kwargs
+
+
+def _annotations(cls: type) -> dict[str, Any]:
+    """Constructor annotations; a forward reference that does not resolve (a type-checking-only
+    import in SB3) stays Any, which the trial construction in :func:`try_config` then covers."""
+    module = sys.modules[cls.__init__.__module__]
+    out: dict[str, Any] = {}
+    for name, param in inspect.signature(cls.__init__).parameters.items():
+        ann = param.annotation
+        if isinstance(ann, str):
+            try:
+                ann = eval(ann, vars(module))
+            except Exception:
+                ann = Any
+        out[name] = ann
+    return out
+
+
+def check_algo_kwargs(algo: str, kwargs: Mapping[str, Any], where: str) -> None:
+    """Every key a constructor argument that a file may set, every value of the annotated type and
+    in range; raises ConfigError naming ``where``, the key and the value."""
+    cls = algo_class(algo)
+    hints = _annotations(cls)
+    allowed = set(inspect.signature(cls).parameters) - set(SET_BY_TRAIN) - NOT_FROM_YAML
+    for key, value in kwargs.items():
+        at = f"{where}.{key}"
+        if key in UNSUPPORTED_ZOO_KEYS:
+            raise ConfigError(f"{at}: an rl-zoo3 key that pivot-gym train does not implement")
+        if key in SET_BY_TRAIN:
+            raise ConfigError(f"{at}: set by pivot-gym train, not by the config ({SET_BY_TRAIN[key]})")
+        if key in NOT_FROM_YAML:
+            raise ConfigError(f"{at}: takes a Python object that a YAML file cannot give")
+        if key not in allowed:
+            raise ConfigError(f"{at}: unknown key for {algo.upper()} (allowed: {sorted(ZOO_KEYS | allowed)})")
+        at = f"{at} = {value!r}"
+        if key in SCHEDULE_KEYS:
+            parse_schedule(at, value)
+        elif not _conforms(value, hints.get(key, Any)):
+            raise ConfigError(f"{at}: expected {hints.get(key)}")
+        _check_range(at, key, value)
+
+
 def load_train_config(algo: str, path: str | Path | None = None, env_id: str = "PivotEnv-v0") -> TrainConfig:
-    """Read ``configs/<algo>.yml`` (or ``path``) strictly; unknown keys raise ``ValueError``."""
+    """Read ``configs/<algo>.yml`` (or ``path``) strictly and check it completely (see module doc)."""
     cls = algo_class(algo)
     file = Path(path) if path is not None else CONFIG_DIR / f"{algo}.yml"
-    with open(file, encoding="utf-8") as fh:
-        data = yaml.safe_load(fh) or {}
+    if not file.is_file():
+        raise ConfigError(f"no config file {file}")
+    data = load_yaml(file)
     if not isinstance(data, dict) or env_id not in data:
-        raise ValueError(
-            f"{file}: no section for env id {env_id!r} (found {list(data) if isinstance(data, dict) else data})"
-        )
+        found = list(data) if isinstance(data, dict) else data
+        raise ConfigError(f"{file}: no section for env id {env_id!r} (found {found!r})")
+    if not isinstance(data[env_id], dict):
+        raise ConfigError(f"{file}: section {env_id!r} must be a mapping of keys, got {data[env_id]!r}")
     section = dict(data[env_id])
-    allowed = set(inspect.signature(cls).parameters) - {"env", "policy", "_init_setup_model"}
-    for key in section:
-        if key in UNSUPPORTED_ZOO_KEYS:
-            raise ValueError(f"{file}: key {key!r} is an rl-zoo3 key that pivot-gym train does not implement")
-        if key not in ZOO_KEYS and key not in allowed:
-            raise ValueError(
-                f"{file}: unknown key {key!r} for {algo.upper()} under {env_id!r} "
-                f"(allowed: {sorted(ZOO_KEYS | allowed)})"
-            )
     for key in ("n_timesteps", "policy"):
         if key not in section:
-            raise ValueError(f"{file}: missing required key {key!r} under {env_id!r}")
-    normalize = section.pop("normalize", False)
-    if normalize is True:
-        normalize_kwargs: dict[str, Any] | None = {}
-    elif normalize is False or normalize is None:
-        normalize_kwargs = None
-    elif isinstance(normalize, dict):
-        bad = set(normalize) - {"norm_obs", "norm_reward", "clip_obs", "clip_reward", "epsilon"}
-        if bad:
-            raise ValueError(f"{file}: unknown normalize key(s) {sorted(bad)}")
-        normalize_kwargs = dict(normalize)
-    else:
-        raise ValueError(f"{file}: normalize must be true/false or a mapping, got {normalize!r}")
-    if normalize_kwargs is not None and "gamma" in section:
-        normalize_kwargs["gamma"] = section["gamma"]  # as rl-zoo3 does
-    return TrainConfig(
+            raise ConfigError(f"{file}: missing required key {key!r} under {env_id!r}")
+    zoo = {key: section.pop(key) for key in list(section) if key in ZOO_KEYS}
+    check_algo_kwargs(algo, section, f"{file}: {env_id}")
+    section.update(zoo)
+    policy = section.pop("policy")
+    if not isinstance(policy, str) or policy not in cls.policy_aliases:
+        raise ConfigError(f"{file}: {env_id}.policy = {policy!r}: choose one of {sorted(cls.policy_aliases)}")
+    env_kwargs = section.pop("env_kwargs", None) or {}
+    if not isinstance(env_kwargs, dict):
+        raise ConfigError(f"{file}: {env_id}.env_kwargs must be a mapping, got {env_kwargs!r}")
+    normalize = _normalize_kwargs(f"{file}: {env_id}.normalize", section.pop("normalize", False), section.get("gamma"))
+    cfg = TrainConfig(
         algo=algo,
         env_id=env_id,
-        n_envs=int(section.pop("n_envs", 1)),
-        n_timesteps=int(float(section.pop("n_timesteps"))),
-        policy=str(section.pop("policy")),
-        normalize=normalize_kwargs,
-        env_kwargs=dict(section.pop("env_kwargs", {}) or {}),
+        n_envs=_whole_number(f"{file}: {env_id}.n_envs", section.pop("n_envs", 1), 1, MAX_ENVS),
+        n_timesteps=_whole_number(f"{file}: {env_id}.n_timesteps", section.pop("n_timesteps"), 1),
+        policy=policy,
+        normalize=normalize,
+        env_kwargs=dict(env_kwargs),
         algo_kwargs=section,
         source=str(file),
     )
+    try_config(cfg)
+    return cfg
+
+
+def try_config(cfg: TrainConfig) -> None:
+    """Build the env once and the algorithm on it (no training): every key must work."""
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    import pivot_gym  # noqa: F401  (registers PivotEnv-v0)
+
+    try:
+        env = gym.make(cfg.env_id, **cfg.env_kwargs)
+    except (TypeError, ValueError, gym.error.Error) as exc:
+        raise ConfigError(f"{cfg.source}: {cfg.env_id}.env_kwargs: {exc}") from None
+    venv = DummyVecEnv([lambda: env])
+    try:
+        algo_class(cfg.algo)(cfg.policy, venv, device="cpu", **cfg.build_algo_kwargs())
+    except ConfigError:
+        raise
+    except (TypeError, ValueError, AssertionError) as exc:
+        raise ConfigError(f"{cfg.source}: {cfg.env_id}: stable-baselines3 rejects the settings: {exc}") from None
+    finally:
+        venv.close()

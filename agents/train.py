@@ -1,8 +1,10 @@
 """``pivot-gym train``: PPO or SAC (stable-baselines3) on PivotEnv-v0.
 
-Vectorized training envs, VecNormalize statistics saved with the model, periodic evaluation
-with success rate, tensorboard logs, a progress bar, atomic checkpoints, and Ctrl-C saves the
-current model before exiting.
+Vectorized training envs, VecNormalize statistics saved with the model, periodic evaluation with
+success rate, tensorboard logs, a progress bar and atomic checkpoints. The run folder is never
+clobbered (``--resume`` continues it from its latest consistent save, ``--overwrite`` replaces it);
+SIGINT (Ctrl-C) and SIGTERM (``timeout``, schedulers, preemption) save the current model before
+exiting with 130 / 143.
 """
 
 from __future__ import annotations
@@ -10,17 +12,75 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import signal
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from pivot_gym.agents.artifacts import INFO_FILE, save_artifacts
-from pivot_gym.agents.config import ALGOS, TrainConfig, algo_class, load_train_config
+from pivot_gym.agents.artifacts import INFO_FILE, MODEL_FILE, NORM_FILE, save_artifacts
+from pivot_gym.agents.config import ALGOS, ConfigError, TrainConfig, algo_class, load_train_config
+from pivot_gym.agents.run_folder import (
+    CHECKPOINTS,
+    RunFolderError,
+    check_same_run,
+    config_record,
+    latest_save,
+    prepare_run_folder,
+)
 from pivot_gym.argparsing import HelpFormatter
 from pivot_gym.io import write_json
 
-__all__ = ["main", "train"]
+__all__ = ["TrainingStopped", "main", "train"]
+
+REPLAY_BUFFER_FILE = "replay_buffer.pkl"
+EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
+
+
+class TrainingStopped(BaseException):
+    """Raised inside training by SIGTERM (SIGINT raises KeyboardInterrupt), so that the run saves."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+@contextmanager
+def _stop_on_sigterm() -> Iterator[None]:
+    """SIGTERM raises TrainingStopped in the main thread while training (a no-op off it)."""
+
+    def handler(signum: int, _frame: Any) -> None:
+        raise TrainingStopped(signum)
+
+    try:
+        previous = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread (e.g. inside a Ray worker's thread): nothing to install
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+@contextmanager
+def _signals_deferred() -> Iterator[list[int]]:
+    """While the final save runs, SIGINT/SIGTERM are noted, not raised: a second Ctrl-C cannot
+    break the save it asked for."""
+    seen: list[int] = []
+    previous = {}
+    try:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            previous[sig] = signal.signal(sig, lambda signum, _frame: seen.append(signum))
+    except ValueError:
+        pass
+    try:
+        yield seen
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _relative(path: str) -> str:
@@ -39,30 +99,40 @@ def _make_callbacks(
     checkpoint_freq: int,
     seed: int,
     vec_norm: Any,
+    info: dict[str, Any],
 ) -> list:
     from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecNormalize
 
+    env_record = {"env_id": cfg.env_id, "env_kwargs": cfg.env_kwargs}
+
     class AtomicCheckpoint(BaseCallback):
-        """Every ``freq`` env steps (summed over envs) write checkpoints/model.zip atomically."""
+        """Every ``freq`` env steps (summed over envs) write a loadable run folder
+        checkpoints/step_<n>/ (model, statistics, safe form, manifest, train_info)."""
 
         def __init__(self, freq: int) -> None:
             super().__init__()
             self.freq = freq
             self.last = 0
 
+        def _on_training_start(self) -> None:
+            self.last = self.num_timesteps  # a resumed run counts from where it was
+
         def _on_step(self) -> bool:
             if self.num_timesteps - self.last >= self.freq:
                 self.last = self.num_timesteps
-                save_artifacts(self.model, out / "checkpoints", vec_norm)
+                folder = out / CHECKPOINTS / f"step_{self.num_timesteps:010d}"
+                # train_info first, the manifest last: a folder with a valid manifest is complete.
+                write_json(folder / INFO_FILE, {**info, "status": "checkpoint", "timesteps_done": self.num_timesteps})
+                save_artifacts(self.model, folder, vec_norm, env=env_record)
             return True
 
     class SaveNormOnBest(BaseCallback):
-        """EvalCallback saves best_model.zip; keep the matching statistics beside it."""
+        """On a new best evaluation, save that policy with the statistics of the same moment."""
 
         def _on_step(self) -> bool:
-            save_artifacts(self.model, out, vec_norm, prefix="best_")
+            save_artifacts(self.model, out, vec_norm, prefix="best_", env=env_record)
             return True
 
     callbacks: list = []
@@ -104,9 +174,17 @@ def train(
     progress_bar: bool = True,
     threads: int = 1,
     verbose: int = 0,
+    resume: bool = False,
+    overwrite: bool = False,
     extra_callbacks: list | None = None,
 ) -> dict[str, Any]:
-    """Train and save into ``out``; returns the run's train_info (also written as JSON)."""
+    """Train into ``out`` and return the run's train_info (also written as JSON).
+
+    ``out`` must be empty or absent unless ``resume`` (continue from its latest consistent save:
+    model with optimizer state, VecNormalize statistics, step counter, the same tensorboard run,
+    SAC's replay buffer when the stop saved one) or ``overwrite``. Raises RunFolderError when the
+    folder cannot be used and TrainingStopped / KeyboardInterrupt never: a stop is a status.
+    """
     import stable_baselines3 as sb3
     import torch
     from stable_baselines3.common.env_util import make_vec_env
@@ -114,26 +192,47 @@ def train(
 
     import pivot_gym  # noqa: F401  (registers PivotEnv-v0)
 
-    torch.set_num_threads(threads)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     total = int(timesteps if timesteps is not None else cfg.n_timesteps)
+    if total < 1:
+        raise ConfigError(f"timesteps must be >= 1, got {total}")
+    out = Path(out)
+    record = config_record(cfg, seed)
+    if resume:
+        prepare_run_folder(out, resume=True, overwrite=False)
+        previous = check_same_run(out, record)
+        save = latest_save(out)
+    else:
+        prepare_run_folder(out, resume=False, overwrite=overwrite)
+        previous, save = None, None
+
+    torch.set_num_threads(threads)
     env = make_vec_env(cfg.env_id, n_envs=cfg.n_envs, seed=seed, env_kwargs=cfg.env_kwargs)
     vec_norm = None
-    if cfg.normalize is not None:
-        env = vec_norm = VecNormalize(env, **cfg.normalize)
     algo_cls = algo_class(cfg.algo)
-    model = algo_cls(
-        cfg.policy,
-        env,
-        seed=seed,
-        device="cpu",
-        verbose=verbose,
-        tensorboard_log=str(out / "tb"),
-        **cfg.build_algo_kwargs(),
-    )
-    callbacks = _make_callbacks(cfg, out, eval_freq, eval_episodes, checkpoint_freq, seed, vec_norm)
-    callbacks += list(extra_callbacks or [])
+    if save is None:
+        if cfg.normalize is not None:
+            env = vec_norm = VecNormalize(env, **cfg.normalize)
+        model = algo_cls(
+            cfg.policy,
+            env,
+            seed=seed,
+            device="cpu",
+            verbose=verbose,
+            tensorboard_log=str(out / "tb"),
+            **cfg.build_algo_kwargs(),
+        )
+    else:
+        if (save.folder / NORM_FILE).exists():
+            env = vec_norm = VecNormalize.load(str(save.folder / NORM_FILE), env)
+        # SB3's loader restores the weights, the optimizer state and num_timesteps; the schedules
+        # continue from the restored step because learn() below keeps the step counter.
+        model = algo_cls.load(
+            save.folder / MODEL_FILE, env=env, device="cpu", tensorboard_log=str(out / "tb"), verbose=verbose
+        )
+        model.set_random_seed(seed + model.num_timesteps)
+        buffer = save.folder / REPLAY_BUFFER_FILE
+        if hasattr(model, "load_replay_buffer") and buffer.exists():
+            model.load_replay_buffer(buffer)
     info: dict[str, Any] = {
         "algo": cfg.algo,
         "env_id": cfg.env_id,
@@ -142,8 +241,9 @@ def train(
         "config_file": _relative(cfg.source),
         "n_envs": cfg.n_envs,
         "env_kwargs": cfg.env_kwargs,
-        "algo_kwargs": {k: v for k, v in cfg.algo_kwargs.items()},
+        "algo_kwargs": dict(cfg.algo_kwargs),
         "normalize": cfg.normalize,
+        "run_config": record,
         "command": " ".join(["pivot-gym", "train", *sys.argv[2:]]) if sys.argv[1:2] == ["train"] else None,
         "versions": {
             "python": platform.python_version(),
@@ -152,40 +252,75 @@ def train(
             "torch_threads": threads,
         },
         "machine": platform.machine(),
+        "segments": [*(previous or {}).get("segments", [])],
     }
+    start_steps = int(model.num_timesteps)
+    callbacks = _make_callbacks(cfg, out, eval_freq, eval_episodes, checkpoint_freq, seed, vec_norm, info)
+    callbacks += list(extra_callbacks or [])
     start = time.perf_counter()
     status = "completed"
     try:
-        model.learn(
-            total_timesteps=total,
-            callback=callbacks,
-            progress_bar=progress_bar,
-            tb_log_name=f"{cfg.algo}_seed{seed}",
-        )
-    except KeyboardInterrupt:
-        status = "interrupted"
-        print(
-            f"\ninterrupted at {model.num_timesteps} steps: saving the current model to {out}",
-            file=sys.stderr,
-        )
+        with _stop_on_sigterm():
+            if total > model.num_timesteps:
+                model.learn(
+                    total_timesteps=total - model.num_timesteps if save is not None else total,
+                    callback=callbacks,
+                    progress_bar=progress_bar,
+                    tb_log_name=f"{cfg.algo}_seed{seed}",
+                    reset_num_timesteps=save is None,
+                )
+    except (KeyboardInterrupt, TrainingStopped) as exc:
+        status = "terminated" if isinstance(exc, TrainingStopped) else "interrupted"
+        print(f"\n{status} at {model.num_timesteps} steps: saving the current model to {out}", file=sys.stderr)
     except BaseException as exc:
         status = f"failed: {type(exc).__name__}: {exc}"
         raise
     finally:
-        wall = time.perf_counter() - start
-        save_artifacts(model, out, vec_norm)
-        info.update(status=status, timesteps_done=int(model.num_timesteps), wall_time_s=round(wall, 1))
-        write_json(out / INFO_FILE, info)
-        env.close()
+        with _signals_deferred():
+            wall = time.perf_counter() - start
+            info["segments"].append(
+                {
+                    "from_step": start_steps,
+                    "to_step": int(model.num_timesteps),
+                    "status": status,
+                    "wall_s": round(wall, 1),
+                }
+            )
+            info.update(status=status, timesteps_done=int(model.num_timesteps), wall_time_s=round(wall, 1))
+            write_json(out / INFO_FILE, info)
+            if status in ("interrupted", "terminated") and hasattr(model, "save_replay_buffer"):
+                model.save_replay_buffer(out / REPLAY_BUFFER_FILE)
+            save_artifacts(model, out, vec_norm, env={"env_id": cfg.env_id, "env_kwargs": cfg.env_kwargs})
+            env.close()
     return info
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _nonnegative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="pivot-gym train",
         description="Train PPO or SAC (stable-baselines3) on PivotEnv-v0: VecNormalize statistics saved with the "
-        "model, periodic evaluation with success rate, tensorboard logs, atomic checkpoints; Ctrl-C saves the "
-        "current model before exiting.",
+        "model, periodic evaluation with success rate, tensorboard logs, atomic checkpoints. The run folder is "
+        "never clobbered; Ctrl-C and SIGTERM save the current model before exiting (130 / 143).",
         formatter_class=HelpFormatter,
     )
     parser.add_argument("--algo", required=True, choices=ALGOS, help="algorithm")
@@ -194,28 +329,42 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--env", default="PivotEnv-v0", help="env id (the YAML section to read)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the envs, the policy and the evaluation")
-    parser.add_argument("--timesteps", type=int, default=None, help="env steps (default: n_timesteps of the config)")
+    parser.add_argument(
+        "--timesteps", type=_positive_int, default=None, help="env steps (default: n_timesteps of the config)"
+    )
     parser.add_argument("--out", type=Path, default=None, help="run directory (default runs/<algo>_seed<seed>)")
-    parser.add_argument("--eval-freq", type=int, default=20_000, help="env steps between evaluations (0: none)")
-    parser.add_argument("--eval-episodes", type=int, default=10, help="episodes per evaluation")
-    parser.add_argument("--checkpoint-freq", type=int, default=50_000, help="env steps between checkpoints (0: none)")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads")
+    what = parser.add_mutually_exclusive_group()
+    what.add_argument("--resume", action="store_true", help="continue the run in --out from its latest save")
+    what.add_argument("--overwrite", action="store_true", help="delete what --out holds and train anew")
+    parser.add_argument(
+        "--eval-freq", type=_nonnegative_int, default=20_000, help="env steps between evaluations (0: none)"
+    )
+    parser.add_argument("--eval-episodes", type=_positive_int, default=10, help="episodes per evaluation")
+    parser.add_argument(
+        "--checkpoint-freq", type=_nonnegative_int, default=50_000, help="env steps between checkpoints (0: none)"
+    )
+    parser.add_argument("--threads", type=_positive_int, default=1, help="torch threads")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("-v", "--verbose", type=int, default=0, choices=(0, 1, 2), help="SB3 verbosity")
     args = parser.parse_args(argv)
-    cfg = load_train_config(args.algo, args.config, args.env)
     out = args.out or Path("runs") / f"{args.algo}_seed{args.seed}"
-    info = train(
-        cfg,
-        out,
-        seed=args.seed,
-        timesteps=args.timesteps,
-        eval_freq=args.eval_freq,
-        eval_episodes=args.eval_episodes,
-        checkpoint_freq=args.checkpoint_freq,
-        progress_bar=not args.no_progress,
-        threads=args.threads,
-        verbose=args.verbose,
-    )
+    try:
+        cfg = load_train_config(args.algo, args.config, args.env)
+        info = train(
+            cfg,
+            out,
+            seed=args.seed,
+            timesteps=args.timesteps,
+            eval_freq=args.eval_freq,
+            eval_episodes=args.eval_episodes,
+            checkpoint_freq=args.checkpoint_freq,
+            progress_bar=not args.no_progress,
+            threads=args.threads,
+            verbose=args.verbose,
+            resume=args.resume,
+            overwrite=args.overwrite,
+        )
+    except (ConfigError, RunFolderError) as exc:
+        parser.error(str(exc))  # exits 2, before any env is built
     print(json.dumps({k: info[k] for k in ("algo", "seed", "status", "timesteps_done", "wall_time_s")}))
-    return 130 if info["status"] == "interrupted" else 0
+    return {"interrupted": 130, "terminated": 143}.get(info["status"], 0)

@@ -1,0 +1,125 @@
+"""Training runs are never lost or mixed: no clobbering, SIGTERM saves, every checkpoint loads,
+resume continues the step counter."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from pivot_gym.agents.artifacts import load_trained
+from pivot_gym.agents.config import load_train_config
+from pivot_gym.agents.run_folder import RunFolderError, latest_save
+from pivot_gym.agents.train import main, train
+
+TINY = """PivotEnv-v0:
+  n_envs: 2
+  n_timesteps: 256
+  policy: MlpPolicy
+  normalize: true
+  n_steps: 64
+  batch_size: 64
+  n_epochs: 1
+  learning_rate: lin_3e-4
+  policy_kwargs: {net_arch: [16, 16]}
+"""
+
+
+@pytest.fixture()
+def tiny(tmp_path):
+    path = tmp_path / "tiny.yml"
+    path.write_text(TINY)
+    return path
+
+
+def _train(cfg_path, out, **kw):
+    kw = {"seed": 0, "eval_freq": 0, "checkpoint_freq": 0, "progress_bar": False, **kw}
+    return train(load_train_config("ppo", cfg_path), out, **kw)
+
+
+def test_a_used_run_folder_is_refused_unless_resume_or_overwrite(tiny, tmp_path, capsys):
+    out = tmp_path / "run"
+    _train(tiny, out)
+    before = (out / "manifest.json").read_text()
+    with pytest.raises(SystemExit) as exc:
+        main(["--algo", "ppo", "--config", str(tiny), "--out", str(out), "--no-progress"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "is not empty" in err and "model.zip" in err and "--resume" in err and "--overwrite" in err
+    assert (out / "manifest.json").read_text() == before  # untouched
+    info = _train(tiny, out, overwrite=True, timesteps=128)
+    assert info["timesteps_done"] == 128 and info["segments"] == [info["segments"][0]]
+
+
+def test_resume_continues_the_step_counter_and_the_tensorboard_run(tiny, tmp_path):
+    out = tmp_path / "run"
+    first = _train(tiny, out, timesteps=128, checkpoint_freq=64)
+    assert first["timesteps_done"] == 128
+    (out / ".model.zip.abc.tmp").write_bytes(b"half")  # what a killed save leaves
+    second = _train(tiny, out, timesteps=256, resume=True)
+    assert second["timesteps_done"] == 256
+    assert [(s["from_step"], s["to_step"]) for s in second["segments"]] == [(0, 128), (128, 256)]
+    assert not list(out.rglob(".*.tmp"))
+    assert [p.name for p in (out / "tb").iterdir()] == ["ppo_seed0_1"]  # one run, continued
+    assert len(list((out / "tb" / "ppo_seed0_1").glob("events.*"))) == 2
+    load_trained(out)
+
+
+def test_resume_refuses_other_settings_and_an_empty_folder(tiny, tmp_path):
+    out = tmp_path / "run"
+    _train(tiny, out, timesteps=128)
+    with pytest.raises(RunFolderError, match=r"other settings \(seed: was 0, now 1\)"):
+        _train(tiny, out, seed=1, resume=True)
+    with pytest.raises(RunFolderError, match="nothing to resume"):
+        _train(tiny, tmp_path / "empty", resume=True)
+
+
+def test_every_checkpoint_is_a_loadable_run_and_a_broken_one_is_skipped(tiny, tmp_path):
+    out = tmp_path / "run"
+    _train(tiny, out, timesteps=256, checkpoint_freq=128)
+    steps = sorted((out / "checkpoints").glob("step_*"))
+    assert [p.name for p in steps] == ["step_0000000128", "step_0000000256"]
+    for ckpt in steps:
+        agent = load_trained(ckpt)
+        assert json.loads((ckpt / "train_info.json").read_text())["algo"] == "ppo"
+        assert agent.name == "ppo"
+    # A run folder whose last save was mixed up: resume falls back to the newest consistent save.
+    (out / "vecnormalize.pkl").write_bytes((steps[0] / "vecnormalize.pkl").read_bytes())
+    (steps[1] / "model.zip").write_bytes(b"truncated")
+    assert latest_save(out).folder == steps[0]
+
+
+@pytest.mark.parametrize("timesteps", ["0", "-5", "2.5"])
+def test_bad_timesteps_exit_2_before_training(tiny, tmp_path, timesteps, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--algo", "ppo", "--config", str(tiny), "--timesteps", timesteps, "--out", str(tmp_path / "r")])
+    assert exc.value.code == 2
+    assert "--timesteps" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
+
+
+def test_sigterm_saves_a_loadable_run_and_exits_143(tiny, tmp_path):
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "pivot_gym", "train", "--algo", "ppo", "--config", str(tiny)]
+    cmd += ["--timesteps", "10000000", "--checkpoint-freq", "256", "--eval-freq", "0", "--out", str(out)]
+    proc = subprocess.Popen([*cmd, "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 240
+    while not list((out / "checkpoints").glob("step_*/manifest.json")) and time.monotonic() < deadline:
+        if proc.poll() is not None:
+            break
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    info = json.loads((out / "train_info.json").read_text())
+    assert info["status"] == "terminated" and 0 < info["timesteps_done"] < 10_000_000
+    assert load_trained(out).info["timesteps_done"] == info["timesteps_done"]
+    assert json.loads((out / "manifest.json").read_text())["num_timesteps"] == info["timesteps_done"]
+    assert not list(Path(out).rglob(".*.tmp"))
+    assert os.access(out / "policy.pt", os.R_OK)

@@ -1,0 +1,80 @@
+"""Training configs are checked completely before anything trains: every error names the file,
+the key and the value."""
+
+import textwrap
+
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from pivot_gym.agents.config import ConfigError, load_train_config
+
+BASE = {
+    "n_envs": "2",
+    "n_timesteps": "1000",
+    "policy": "MlpPolicy",
+    "n_steps": "64",
+    "batch_size": "64",
+    "learning_rate": "lin_3e-4",
+}
+
+
+def _write(tmp_path, **changes):
+    keys = {**BASE, **changes}
+    body = "\n".join(f"  {k}: {v}" for k, v in keys.items() if v is not None)
+    path = tmp_path / "ppo.yml"
+    path.write_text(f"PivotEnv-v0:\n{body}\n")
+    return path
+
+
+def test_a_good_file_loads(tmp_path):
+    cfg = load_train_config("ppo", _write(tmp_path))
+    assert cfg.n_envs == 2 and cfg.n_timesteps == 1000 and cfg.algo_kwargs["learning_rate"] == "lin_3e-4"
+
+
+def test_yaml_1_1_float_spellings_are_numbers(tmp_path):
+    # YAML 1.1 reads 1e-3 (no dot) as a string; rl-zoo3 users write it that way.
+    cfg = load_train_config("ppo", _write(tmp_path, learning_rate="1e-3", n_timesteps="2e3"))
+    assert cfg.algo_kwargs["learning_rate"] == pytest.approx(1e-3) and cfg.n_timesteps == 2000
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"device": "cpu"}, r"device: set by pivot-gym train"),
+        ({"seed": "3"}, r"seed: set by pivot-gym train, not by the config \(use --seed\)"),
+        ({"tensorboard_log": "tb"}, r"tensorboard_log: set by pivot-gym train"),
+        ({"learning_rate": "lin_1e-3_5"}, r"learning_rate = 'lin_1e-3_5': expected a number or 'lin_"),
+        ({"learning_rate": "exp_1e-3"}, r"learning_rate = 'exp_1e-3'"),
+        ({"n_envs": "2.7"}, r"n_envs: expected a whole number, got 2.7"),
+        ({"n_envs": "0"}, r"n_envs: must be between 1 and 256, got 0"),
+        ({"n_envs": "100000"}, r"n_envs: must be between 1 and 256, got 100000"),
+        ({"gamma": '"0.99"'}, r"gamma = '0.99': expected <class 'float'>"),
+        ({"batch_size": "0"}, r"batch_size = 0: must be >= 1"),
+        ({"gamma": "1.5"}, r"gamma = 1.5: must lie in \[0, 1\]"),
+        ({"n_timesteps": "-5"}, r"n_timesteps: must be >= 1, got -5"),
+        ({"policy": "CnnPolicyX"}, r"policy = 'CnnPolicyX': choose one of"),
+        ({"frame_stack": "4"}, r"frame_stack: an rl-zoo3 key that pivot-gym train does not implement"),
+        ({"bogus": "1"}, r"bogus: unknown key for PPO"),
+        ({"policy_kwargs": "{bogus_arg: 1}"}, r"stable-baselines3 rejects the settings"),
+        ({"env_kwargs": "{control_period: -1}"}, r"env_kwargs: control_period must be > 0"),
+    ],
+)
+def test_bad_values_are_named(tmp_path, changes, message):
+    path = _write(tmp_path, **changes)
+    with pytest.raises(ConfigError, match=message) as err:
+        load_train_config("ppo", path)
+    assert str(path) in str(err.value)
+
+
+def test_a_null_or_missing_section_is_named(tmp_path):
+    path = tmp_path / "ppo.yml"
+    path.write_text("PivotEnv-v0:\n")
+    with pytest.raises(ConfigError, match="section 'PivotEnv-v0' must be a mapping"):
+        load_train_config("ppo", path)
+    path.write_text("Other-v0: {}\n")
+    with pytest.raises(ConfigError, match="no section for env id 'PivotEnv-v0'"):
+        load_train_config("ppo", path)
+    path.write_text(textwrap.dedent("PivotEnv-v0: [unclosed\n"))
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_train_config("ppo", path)
