@@ -347,7 +347,7 @@ def _check_array(name: str, value: object, shape: tuple[int, ...]) -> np.ndarray
     try:
         arr = np.broadcast_to(arr, shape)
     except ValueError:
-        raise ValueError(f"{name} has shape {np.shape(value)}, expected {shape} or broadcastable") from None
+        raise ValueError(f"{name} has shape {arr.shape}, expected {shape} or broadcastable") from None
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got {value!r}")
     return np.ascontiguousarray(arr)

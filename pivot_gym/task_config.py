@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
+from typing import Any
 
 import numpy as np
 
@@ -249,7 +250,7 @@ class TaskConfig:
         return self.control_period / self.substeps
 
     @property
-    def reference_settings(self) -> dict[str, object]:
+    def reference_settings(self) -> dict[str, Any]:
         """Keyword arguments of :class:`~pivot_gym.reference.Reference` besides the angles."""
         return {
             "lambda0": self.lambda0,
@@ -258,5 +259,12 @@ class TaskConfig:
             "tracking": self.tracking,
         }
 
+    @property
+    def weights(self) -> RewardWeights:
+        """The validated reward weights (``reward_weights`` as given may be a dict or None)."""
+        assert isinstance(self.reward_weights, RewardWeights)  # replaced in __post_init__
+        return self.reward_weights
+
     def reference(self, theta_0: float, theta_goal: float) -> Reference:
+        """The reference trajectory of one move with this config's settings."""
         return Reference(theta_0, theta_goal, **self.reference_settings)

@@ -110,7 +110,7 @@ _REF_LIMIT = {"theta": 1.0, "omega": 0.0, "alpha": 0.0}  # the unit move's final
 
 def kernel_constants(config: TaskConfig) -> np.ndarray:
     """The CONST_FIELDS vector of a config, packed by name (the weights converted to SI once)."""
-    w = config.reward_weights
+    w = config.weights
     return pack(
         CONST_FIELDS,
         {
