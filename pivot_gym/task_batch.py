@@ -16,7 +16,7 @@ import numpy as np
 from pivot_gym.params import P_L_CENTER, PARAM_INDEX, PARAM_VECTOR_FIELDS
 from pivot_gym.plant import N_STATE, N_WRENCH, S_THETA, S_Y, W_FORCE, W_TORQUE, advance, as_param_matrix
 from pivot_gym.randomization import RANDOM_INDEX, EpisodeSampler
-from pivot_gym.spaces import N_OBS, OBS_THETA_REF, observation_bounds
+from pivot_gym.spaces import N_OBS, OBS_THETA_REF
 from pivot_gym.task_config import TaskConfig
 from pivot_gym.task_kernels import (
     E_GOAL,
@@ -88,7 +88,6 @@ class TaskBatch:
         self.out = np.zeros((n, len(OUT_FIELDS)))
         self.table = reference_table(config)
         self.consts = kernel_constants(config)
-        self.obs_low, self.obs_high = observation_bounds(config.force_limit)
         self.sampler = EpisodeSampler(config)
         self._model = config.model_code
         self._dt = config.plant_dt
@@ -113,9 +112,7 @@ class TaskBatch:
         self.episode[idx, E_MAX_OVER] = 0.0
         self.episode[idx, E_STEPS] = 0.0
         self.out[idx] = 0.0
-        observe(
-            idx, self.state, self.force, self.episode, self.consts, self.table, self.obs_low, self.obs_high, self.obs
-        )
+        observe(idx, self.state, self.force, self.episode, self.consts, self.table, self.obs)
 
     def episode_info(self, idx: np.ndarray) -> dict[str, object]:
         """Per-episode information for a controller (arrays of len(idx)); see docs/env.md."""
@@ -186,15 +183,4 @@ class TaskBatch:
         old = self.state
         self.state = self._next_state
         self._next_state = old
-        finish(
-            old,
-            self.state,
-            self.force,
-            self.episode,
-            self.consts,
-            self.table,
-            self.obs_low,
-            self.obs_high,
-            self.obs,
-            self.out,
-        )
+        finish(old, self.state, self.force, self.episode, self.consts, self.table, self.obs, self.out)

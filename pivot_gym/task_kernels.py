@@ -4,8 +4,8 @@ One env step is :func:`map_actions` (action -> grasp force), the plant
 (:func:`pivot_gym.plant.advance`) and :func:`finish` (reference, reward, termination, success,
 observation); :func:`observe` writes the first observation after a reset. They run over a batch
 of N envs so that N = 1 costs microseconds. Every array they take has a layout defined here by
-name (:mod:`pivot_gym.layout`): the task constants (:data:`CONST_FIELDS`, packed by
-:func:`kernel_constants`), the episode columns (:data:`EPISODE_FIELDS`), the per-step results
+name (:mod:`pivot_gym.layout`): the task constants and observation bounds (:data:`CONST_FIELDS`,
+packed by :func:`kernel_constants`), the episode columns (:data:`EPISODE_FIELDS`), the per-step results
 (:data:`OUT_FIELDS`) and the reference table (:data:`REF_FIELDS`); plant states, parameters and
 observations use the layouts of plant.py, params.py and spaces.py.
 """
@@ -21,6 +21,8 @@ from pivot_gym.layout import index_map, pack
 from pivot_gym.plant import S_OMEGA, S_THETA, S_VY, S_Y
 from pivot_gym.spaces import (
     OBS_ALPHA_REF,
+    OBS_FIELDS,
+    OBS_INDEX,
     OBS_LAST_FORCE,
     OBS_OMEGA,
     OBS_OMEGA_REF,
@@ -30,6 +32,7 @@ from pivot_gym.spaces import (
     OBS_THETA_GOAL,
     OBS_THETA_REF,
     OBS_TIME,
+    observation_bounds,
 )
 from pivot_gym.task_config import TaskConfig
 from pivot_gym.units import DEG, MM
@@ -51,8 +54,9 @@ __all__ = [
 ]
 
 # Task constants, SI: reward weights per rad / per m / per N (converted from the per-degree,
-# per-mm and per-force_limit weights of RewardWeights), tolerances, the control period.
-CONST_FIELDS = (
+# per-mm and per-force_limit weights of RewardWeights), tolerances, the control period, and the
+# observation bounds (one vector, so that the hot kernel takes one argument for all of them).
+_SCALAR_CONSTS = (
     "w_track",
     "track_scale",
     "w_overshoot",
@@ -65,6 +69,11 @@ CONST_FIELDS = (
     "success_overshoot_tol",
     "success_slip_tol",
     "control_period",
+)
+CONST_FIELDS = (
+    *_SCALAR_CONSTS,
+    *(f"obs_low.{name}" for name in OBS_FIELDS),
+    *(f"obs_high.{name}" for name in OBS_FIELDS),
 )
 CONST_INDEX = index_map(CONST_FIELDS)
 C_W_TRACK = CONST_INDEX["w_track"]
@@ -79,6 +88,9 @@ C_SUCCESS_ANGLE_TOL = CONST_INDEX["success_angle_tol"]
 C_SUCCESS_OVERSHOOT_TOL = CONST_INDEX["success_overshoot_tol"]
 C_SUCCESS_SLIP_TOL = CONST_INDEX["success_slip_tol"]
 C_CONTROL_PERIOD = CONST_INDEX["control_period"]
+# Where the bounds of observation field j lie, in observation order (looked up by name).
+C_OBS_LOW = tuple(CONST_INDEX[f"obs_low.{name}"] for name in OBS_FIELDS)
+C_OBS_HIGH = tuple(CONST_INDEX[f"obs_high.{name}"] for name in OBS_FIELDS)
 
 # Per-env episode columns: start and goal angle (rad), largest overshoot so far (rad), steps taken.
 EPISODE_FIELDS = ("theta_0", "theta_goal", "max_overshoot", "steps")
@@ -111,9 +123,13 @@ _REF_LIMIT = {"theta": 1.0, "omega": 0.0, "alpha": 0.0}  # the unit move's final
 def kernel_constants(config: TaskConfig) -> np.ndarray:
     """The CONST_FIELDS vector of a config, packed by name (the weights converted to SI once)."""
     w = config.weights
+    low, high = observation_bounds(config.force_limit)
+    bounds = {f"obs_low.{name}": low[OBS_INDEX[name]] for name in OBS_FIELDS}
+    bounds.update({f"obs_high.{name}": high[OBS_INDEX[name]] for name in OBS_FIELDS})
     return pack(
         CONST_FIELDS,
         {
+            **bounds,
             "w_track": w.track,
             "track_scale": w.track_scale,
             "w_overshoot": w.overshoot / DEG,
@@ -162,28 +178,28 @@ def map_actions(actions, force_limit, normalized, out):
 
 
 @njit(cache=True)
-def _put(obs, i, j, value, low, high):
+def _put(obs, i, j, value, consts):
     """obs[i, j] = value clipped to the observation bounds of field j."""
-    obs[i, j] = min(max(value, low[j]), high[j])
+    obs[i, j] = min(max(value, consts[C_OBS_LOW[j]]), consts[C_OBS_HIGH[j]])
 
 
 @njit(cache=True)
-def _write_obs(i, theta, omega, theta0, goal, u, y, vy, force, t, low, high, obs):
+def _write_obs(i, theta, omega, theta0, goal, u, y, vy, force, t, consts, obs):
     delta = goal - theta0
-    _put(obs, i, OBS_THETA, theta, low, high)
-    _put(obs, i, OBS_OMEGA, omega, low, high)
-    _put(obs, i, OBS_THETA_REF, theta0 + delta * u[R_THETA], low, high)
-    _put(obs, i, OBS_OMEGA_REF, delta * u[R_OMEGA], low, high)
-    _put(obs, i, OBS_ALPHA_REF, delta * u[R_ALPHA], low, high)
-    _put(obs, i, OBS_THETA_GOAL, goal, low, high)
-    _put(obs, i, OBS_SLIP_Y, y, low, high)
-    _put(obs, i, OBS_SLIP_VY, vy, low, high)
-    _put(obs, i, OBS_LAST_FORCE, force, low, high)
-    _put(obs, i, OBS_TIME, t, low, high)
+    _put(obs, i, OBS_THETA, theta, consts)
+    _put(obs, i, OBS_OMEGA, omega, consts)
+    _put(obs, i, OBS_THETA_REF, theta0 + delta * u[R_THETA], consts)
+    _put(obs, i, OBS_OMEGA_REF, delta * u[R_OMEGA], consts)
+    _put(obs, i, OBS_ALPHA_REF, delta * u[R_ALPHA], consts)
+    _put(obs, i, OBS_THETA_GOAL, goal, consts)
+    _put(obs, i, OBS_SLIP_Y, y, consts)
+    _put(obs, i, OBS_SLIP_VY, vy, consts)
+    _put(obs, i, OBS_LAST_FORCE, force, consts)
+    _put(obs, i, OBS_TIME, t, consts)
 
 
 @njit(cache=True)
-def observe(idx, state, force, episode, consts, table, low, high, obs):
+def observe(idx, state, force, episode, consts, table, obs):
     """Observation rows of the envs in idx (used right after a reset)."""
     last = table.shape[0] - 1
     period = consts[C_CONTROL_PERIOD]
@@ -200,16 +216,15 @@ def observe(idx, state, force, episode, consts, table, low, high, obs):
             state[i, S_VY],
             force[i],
             k * period,
-            low,
-            high,
+            consts,
             obs,
         )
 
 
 @njit(cache=True)
-def finish(state_old, state_new, force, episode, consts, table, low, high, obs, out):
+def finish(state_old, state_new, force, episode, consts, table, obs, out):
     """After the plant step: advance the step count, evaluate the reference, reward,
-    termination and success, and write observations (clipped to low/high) and the results."""
+    termination and success, and write observations (clipped to their bounds) and the results."""
     w_track, track_scale = consts[C_W_TRACK], consts[C_TRACK_SCALE]
     w_over, w_slip = consts[C_W_OVERSHOOT], consts[C_W_SLIP]
     w_term, w_effort = consts[C_W_TERMINATION], consts[C_W_EFFORT]
@@ -246,4 +261,4 @@ def finish(state_old, state_new, force, episode, consts, table, low, high, obs, 
         out[i, O_SLIP] = y
         out[i, O_FORCE] = force[i]
         out[i, O_OVERSHOOT] = over
-        _write_obs(i, theta, omega, theta0, goal, u, y, vy, force[i], k * period, low, high, obs)
+        _write_obs(i, theta, omega, theta0, goal, u, y, vy, force[i], k * period, consts, obs)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -158,7 +159,7 @@ _CONSTS = {
 _N = 256
 
 
-def _scenario() -> dict[str, np.ndarray]:
+def _scenario() -> dict[str, Any]:
     """Envs around every threshold: slips between the slip tolerances, angles around the goal."""
     rng = np.random.default_rng(7)
     goal = rng.uniform(-0.3, 0.3, _N)
@@ -182,17 +183,23 @@ def _scenario() -> dict[str, np.ndarray]:
         "new": new,
         "table": table,
         "force": rng.uniform(0.0, 30.0, _N),
-        "low": np.full(N_OBS, -np.inf),
-        "high": np.full(N_OBS, np.inf),
     }
     # Tight bounds, each field's own quartiles: any field clipped by another field's bound shows.
-    raw, _ = _expected(_CONSTS, sc)
-    sc["low"] = pack(OBS_FIELDS, {name: np.quantile(raw[name], 0.25) for name in OBS_FIELDS})
-    sc["high"] = pack(OBS_FIELDS, {name: np.quantile(raw[name], 0.75) for name in OBS_FIELDS})
+    unbounded = {
+        **_CONSTS,
+        **{f"obs_low.{n}": -np.inf for n in OBS_FIELDS},
+        **{f"obs_high.{n}": np.inf for n in OBS_FIELDS},
+    }
+    raw, _ = _expected(unbounded, sc)
+    sc["consts"] = {
+        **_CONSTS,
+        **{f"obs_low.{name}": float(np.quantile(raw[name], 0.25)) for name in OBS_FIELDS},
+        **{f"obs_high.{name}": float(np.quantile(raw[name], 0.75)) for name in OBS_FIELDS},
+    }
     return sc
 
 
-def _expected(c: dict[str, float], sc: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+def _expected(c: dict[str, float], sc: dict[str, Any]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """finish() written by name in numpy: (observation columns, result columns)."""
     ep, new, table = sc["episode"], sc["new"], sc["table"]
     k = ep[:, EPISODE_INDEX["steps"]] + 1.0
@@ -229,8 +236,7 @@ def _expected(c: dict[str, float], sc: dict[str, np.ndarray]) -> tuple[dict[str,
         "last_force": sc["force"],
         "time": k * c["control_period"],
     }
-    lo, hi = sc["low"], sc["high"]
-    obs = {n: np.clip(v, lo[OBS_INDEX[n]], hi[OBS_INDEX[n]]).astype(np.float32) for n, v in raw.items()}
+    obs = {n: np.clip(v, c[f"obs_low.{n}"], c[f"obs_high.{n}"]).astype(np.float32) for n, v in raw.items()}
     out = {
         "reward": reward,
         "terminated": term * 1.0,
@@ -243,18 +249,18 @@ def _expected(c: dict[str, float], sc: dict[str, np.ndarray]) -> tuple[dict[str,
     return obs, out
 
 
-def _finish(consts: np.ndarray, sc: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _finish(consts: np.ndarray, sc: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     episode = sc["episode"].copy()
     obs, out = np.zeros((_N, N_OBS), dtype=np.float32), np.zeros((_N, len(OUT_FIELDS)))
-    finish(sc["old"], sc["new"], sc["force"], episode, consts, sc["table"], sc["low"], sc["high"], obs, out)
+    finish(sc["old"], sc["new"], sc["force"], episode, consts, sc["table"], obs, out)
     return obs, out, episode
 
 
 def test_finish_reads_and_writes_every_column_by_name() -> None:
     sc = _scenario()
-    consts = pack(CONST_FIELDS, _CONSTS)
+    consts = pack(CONST_FIELDS, sc["consts"])
     obs, out, episode = _finish(consts, sc)
-    exp_obs, exp_out = _expected(_CONSTS, sc)
+    exp_obs, exp_out = _expected(sc["consts"], sc)
     for name in OBS_FIELDS:
         np.testing.assert_array_equal(obs[:, OBS_INDEX[name]], exp_obs[name], err_msg=name)
     for name in OUT_FIELDS:
@@ -267,29 +273,23 @@ def test_finish_reads_and_writes_every_column_by_name() -> None:
         ep[:, [EPISODE_INDEX["theta_0"], EPISODE_INDEX["theta_goal"]]],
     )
     assert 0 < exp_out["terminated"].sum() < _N and 0 < exp_out["success"].sum() < _N
-    # Power of the check: swapping any two constants, or two fields' bounds, changes the output.
+    # Power of the check: swapping any two constants (weights, tolerances, bounds) changes the output.
     for a, b in itertools.combinations(range(len(CONST_FIELDS)), 2):
         swapped = consts.copy()
         swapped[[a, b]] = swapped[[b, a]]
         got = _finish(swapped, sc)
         assert not (np.array_equal(got[0], obs) and np.array_equal(got[1], out)), (CONST_FIELDS[a], CONST_FIELDS[b])
-    for a, b in itertools.combinations(range(N_OBS), 2):
-        for bound in ("low", "high"):
-            bad = dict(sc)
-            bad[bound] = sc[bound].copy()
-            bad[bound][[a, b]] = bad[bound][[b, a]]
-            assert not np.array_equal(_finish(consts, bad)[0], obs), (bound, OBS_FIELDS[a], OBS_FIELDS[b])
 
 
 def test_observe_writes_every_column_by_name() -> None:
     sc = _scenario()
-    consts = pack(CONST_FIELDS, _CONSTS)
+    consts = pack(CONST_FIELDS, sc["consts"])
     obs = np.zeros((_N, N_OBS), dtype=np.float32)
     idx = np.arange(_N, dtype=np.int64)
-    observe(idx, sc["new"], sc["force"], sc["episode"], consts, sc["table"], sc["low"], sc["high"], obs)
+    observe(idx, sc["new"], sc["force"], sc["episode"], consts, sc["table"], obs)
     before = dict(sc, episode=sc["episode"].copy())
     before["episode"][:, EPISODE_INDEX["steps"]] -= 1.0  # _expected evaluates at steps + 1
-    exp_obs, _ = _expected(_CONSTS, before)
+    exp_obs, _ = _expected(sc["consts"], before)
     for name in OBS_FIELDS:
         np.testing.assert_array_equal(obs[:, OBS_INDEX[name]], exp_obs[name], err_msg=name)
 
@@ -327,6 +327,9 @@ def test_kernel_constants_are_packed_by_name_in_si() -> None:
         "success_slip_tol": 0.3 * MM,
         "control_period": 0.02,
     }
+    low, high = observation_bounds(40.0)
+    expected.update({f"obs_low.{name}": low[OBS_INDEX[name]] for name in OBS_FIELDS})
+    expected.update({f"obs_high.{name}": high[OBS_INDEX[name]] for name in OBS_FIELDS})
     assert {name: consts[CONST_INDEX[name]] for name in CONST_FIELDS} == expected
 
 
