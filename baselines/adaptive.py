@@ -27,7 +27,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from pivot_gym.baselines.known import KnownPlant
+from pivot_gym.spaces import DEFAULT_FORCE_LIMIT
 
 __all__ = ["HB_MODELS", "STATE_FIELDS", "AdaptiveController", "AdaptiveParams", "model_parameters"]
 
@@ -50,7 +52,7 @@ class AdaptiveParams:
     lam: float
     mu_tors: float
     model: str = "comb"
-    force_limit: float = 50.0
+    force_limit: float = DEFAULT_FORCE_LIMIT
 
     def __post_init__(self) -> None:
         for name in ("alpha_h", "alpha_b", "k_s", "lam", "mu_tors"):
@@ -116,6 +118,17 @@ class AdaptiveController:
     def __init__(self, params: AdaptiveParams, known: KnownPlant) -> None:
         self.params = params
         self.known = known
+        self._derived_for: KnownPlant | None = None
+
+    def _derived(self) -> tuple[np.ndarray | float, np.ndarray | float]:
+        """(-m g l_center, 1/(1 + gamma)) of the known plant, recomputed only when it is replaced
+        (update runs at every solver step: fewer array operations, the same arithmetic)."""
+        k = self.known
+        if self._derived_for is not k:
+            self._mgl = -k.mass * k.gravity * k.l_center
+            self._inv_exponent = 1.0 / (1.0 + k.gamma)
+            self._derived_for = k
+        return self._mgl, self._inv_exponent
 
     def holding_force(self, theta: np.ndarray, iterations: int = 30) -> np.ndarray:
         """Self-consistent f_n with f_n^(1+gamma) = b_*(f_n) tau_g at rest (N)."""
@@ -149,14 +162,15 @@ class AdaptiveController:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Normal force (N,) in N to hold for the next ``dt`` s, and the state after ``dt``."""
         p = self.params
+        mgl, inv_exponent = self._derived()
         h_hat, b_hat = state[:, 0], state[:, 1]
         e = theta - theta_ref
         e_dot = omega - omega_ref
         s = e_dot + p.lam * e  # (4.8)
         acc_r = alpha_ref - p.lam * e_dot  # theta_r_ddot
-        tau_g = self.known.gravity_torque(theta)
+        tau_g = mgl * np.cos(theta)  # = known.gravity_torque(theta)
         rhs = h_hat * acc_r - p.k_s * s + b_hat * tau_g  # (4.9)
-        raw = np.maximum(rhs, 0.0) ** (1.0 / (1.0 + self.known.gamma))
+        raw = np.maximum(rhs, 0.0) ** inv_exponent
         force = np.minimum(raw, p.force_limit)
         new = np.empty_like(state)
         new[:, 0] = h_hat - dt * p.alpha_h * s * acc_r  # (4.10), a rate

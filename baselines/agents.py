@@ -28,18 +28,17 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+
 from pivot_gym.baselines.adaptive import AdaptiveController, AdaptiveParams
 from pivot_gym.baselines.config import load_config
 from pivot_gym.baselines.constant import ConstantForceController, ConstantForceParams
 from pivot_gym.baselines.known import KnownPlant
 from pivot_gym.baselines.model_free import ModelFreeController, ModelFreeParams
-
 from pivot_gym.spaces import (
     DEFAULT_CONTROL_PERIOD,
     DEFAULT_FORCE_LIMIT,
     OBS_FIELDS,
     OBS_INDEX,
-    force_to_action,
 )
 
 __all__ = [
@@ -118,14 +117,16 @@ class ControllerAgent:
         single = obs.ndim == 1
         if obs.shape[-1:] != (_N_OBS,) or obs.ndim not in (1, 2):
             raise ValueError(f"observation must have shape ({_N_OBS},) or (N, {_N_OBS}), got {obs.shape}")
-        obs = obs.reshape(-1, _N_OBS)
+        if single:
+            obs = obs.reshape(1, _N_OBS)
         n = obs.shape[0]
         theta = obs[:, _TH]
-        k = len(self.state_fields)
+        controller = self.controller
         if state is None:
-            cur = self.controller.initial_state(theta)
+            cur = controller.initial_state(theta)
         else:
-            cur = np.array(state, dtype=np.float64)
+            cur = np.asarray(state, dtype=np.float64)  # read only: update returns a new state
+            k = len(controller.state_fields)
             if cur.shape != (n, k):
                 raise ValueError(f"state must have shape ({n}, {k}) {self.state_fields}, got {cur.shape}")
             if episode_start is not None:
@@ -133,15 +134,18 @@ class ControllerAgent:
                 if reset.shape != (n,):
                     raise ValueError(f"episode_start must have shape ({n},), got {np.shape(episode_start)}")
                 if reset.any():  # initialize every row (known params may be per row), keep the reset ones
-                    cur = np.where(reset[:, None], self.controller.initial_state(theta), cur)
+                    cur = np.where(reset[:, None], controller.initial_state(theta), cur)
         if self.reference == "tracking":
             ref = (obs[:, _TR], obs[:, _OR], obs[:, _AR])
         else:
             zero = np.zeros(n)
             ref = (obs[:, _GOAL], zero, zero)
-        force, new_state = self.controller.update(cur, obs[:, _TIME], theta, obs[:, _OM], *ref, self.control_period)
-        action = force_to_action(force, self.force_limit, self.normalized_action).astype(np.float32)
-        action = action.reshape(n, 1)
+        force, new_state = controller.update(cur, obs[:, _TIME], theta, obs[:, _OM], *ref, self.control_period)
+        # spaces.force_to_action, written out: the same arithmetic with two cheap ufuncs for np.clip
+        # (predict runs at every solver step in the thesis reproduction).
+        f = np.minimum(np.maximum(force, 0.0), self.force_limit)
+        action = (2.0 * f / self.force_limit - 1.0) if self.normalized_action else f
+        action = action.astype(np.float32).reshape(n, 1)
         return (action[0] if single else action), new_state
 
 
@@ -245,7 +249,8 @@ def constant_agent(
     return ControllerAgent(ctrl, name="constant", **settings)
 
 
-AGENT_NAMES = ("adaptive", "adaptive-oracle", "model-free", "model-free-noref", "constant")
+# Every scripted agent, in the benchmark's row order (the privileged oracle last: a reference row).
+AGENT_NAMES = ("adaptive", "model-free", "model-free-noref", "constant", "adaptive-oracle")
 
 
 def make_agent(name: str, info: Mapping | None = None, **kwargs: Any) -> ControllerAgent:

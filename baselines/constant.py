@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pivot_gym.spaces import DEFAULT_FORCE_LIMIT
+
 __all__ = ["STATE_FIELDS", "ConstantForceController", "ConstantForceParams"]
 
 STATE_FIELDS = ("limit_hits",)
@@ -13,13 +15,15 @@ STATE_FIELDS = ("limit_hits",)
 
 @dataclass(frozen=True)
 class ConstantForceParams:
-    """force [N], held whatever the state; force_limit [N] (the gripper's)."""
+    """force [N], held whatever the state (a float, or an (N,) array: one per batch row, for the
+    open-loop scenarios side by side); force_limit [N] (the gripper's)."""
 
     force: float
-    force_limit: float = 50.0
+    force_limit: float = DEFAULT_FORCE_LIMIT
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.force) and self.force >= 0):
+        force = np.asarray(self.force, dtype=float)
+        if not np.all(np.isfinite(force) & (force >= 0)):
             raise ValueError(f"force must be finite and >= 0 N, got {self.force!r}")
         if not self.force_limit > 0:
             raise ValueError(f"force_limit must be > 0 N, got {self.force_limit!r}")
@@ -32,6 +36,9 @@ class ConstantForceController:
 
     def __init__(self, params: ConstantForceParams) -> None:
         self.params = params
+        # Per-row (or scalar) commanded force and whether the limit clips it, computed once.
+        self._force = np.minimum(params.force, params.force_limit)
+        self._clipped = (np.asarray(params.force) > params.force_limit).reshape(-1, 1).astype(float)
 
     def initial_state(self, theta_0: np.ndarray) -> np.ndarray:
         return np.zeros((np.atleast_1d(theta_0).shape[0], 1))
@@ -47,6 +54,5 @@ class ConstantForceController:
         alpha_ref: np.ndarray,
         dt: float,
     ) -> tuple[np.ndarray, np.ndarray]:
-        p = self.params
-        force = np.full(np.shape(theta), min(p.force, p.force_limit))
-        return force, state + (p.force > p.force_limit)
+        force = np.zeros(np.shape(theta)) + self._force
+        return force, state + self._clipped

@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pivot_gym.spaces import DEFAULT_FORCE_LIMIT
+
 __all__ = ["STATE_FIELDS", "ModelFreeController", "ModelFreeParams"]
 
 STATE_FIELDS = ("below_bound", "above_bound", "limit_hits")
@@ -33,7 +35,8 @@ STATE_FIELDS = ("below_bound", "above_bound", "limit_hits")
 class ModelFreeParams:
     """Tables 5.4 / 5.5. rho_0, rho_inf [rad/s, the unit of s], decay = l [1/s], M in [0, 1],
     K_mf [N rad/s], lam [1/s], reference: True tracks theta_m with s (4.8), False regulates to
-    theta_d with e (4.18); force_limit [N] (the gripper's; ``inf`` for none)."""
+    theta_d with e (4.18); force_limit [N] (the gripper's; ``inf`` for none). The numeric gains may
+    be (N,) arrays, one value per batch row (several scenarios side by side)."""
 
     rho_0: float
     rho_inf: float
@@ -42,16 +45,17 @@ class ModelFreeParams:
     K_mf: float
     lam: float
     reference: bool = True
-    force_limit: float = 50.0
+    force_limit: float = DEFAULT_FORCE_LIMIT
 
     def __post_init__(self) -> None:
         for name in ("rho_0", "rho_inf", "decay", "K_mf", "lam"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be finite and > 0, got {value!r}")
-        if not 0.0 <= self.M <= 1.0:
+            value = np.asarray(getattr(self, name), dtype=float)
+            if not np.all(np.isfinite(value) & (value > 0)):
+                raise ValueError(f"{name} must be finite and > 0, got {getattr(self, name)!r}")
+        m = np.asarray(self.M, dtype=float)
+        if not np.all((m >= 0.0) & (m <= 1.0)):
             raise ValueError(f"M must lie in [0, 1] (eq. 4.15), got {self.M!r}")
-        if self.rho_inf > self.rho_0:
+        if np.any(np.asarray(self.rho_inf) > np.asarray(self.rho_0)):
             raise ValueError(f"rho_inf ({self.rho_inf}) must not exceed rho_0 ({self.rho_0})")
         if not isinstance(self.reference, bool):
             raise TypeError(f"reference must be a bool, got {self.reference!r}")
@@ -96,12 +100,16 @@ class ModelFreeController:
 
     def force_law(self, s_hat: np.ndarray, rho: np.ndarray) -> np.ndarray:
         """Unclipped f_n of (4.16) in N; +inf at or below -M, 0 at or above 1."""
+        return self._law(np.asarray(s_hat, dtype=float), rho)[0]
+
+    def _law(self, s_hat: np.ndarray, rho: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(force_law, s_hat <= -M): the mask is also one of update's counters."""
         p = self.params
-        s_hat = np.asarray(s_hat, dtype=float)
+        below = s_hat <= -p.M
         inside = (s_hat > -p.M) & (s_hat < 1.0)
         x = np.where(inside, s_hat, 0.5)  # placeholder keeps the arithmetic finite
         law = p.K_mf * (p.M + 1.0) * (1.0 - x) / (rho * (p.M + x) ** 3)
-        return np.where(inside, law, np.where(s_hat <= -p.M, np.inf, 0.0))
+        return np.where(inside, law, np.where(below, np.inf, 0.0)), below
 
     def initial_state(self, theta_0: np.ndarray) -> np.ndarray:
         """(N, 3) zero counters; the law itself is memoryless (it needs only t)."""
@@ -122,10 +130,10 @@ class ModelFreeController:
         p = self.params
         rho = self.rho(t)
         s_hat = self.error(theta, omega, theta_ref, omega_ref) / rho
-        raw = self.force_law(s_hat, rho)
+        raw, below = self._law(s_hat, rho)
         force = np.minimum(raw, p.force_limit)
-        new = state.copy()
-        new[:, 0] += s_hat <= -p.M
-        new[:, 1] += s_hat > 1.0
-        new[:, 2] += raw > p.force_limit
-        return force, new
+        counts = np.empty_like(state)  # this update's counts, added at once (cheaper than three +=)
+        counts[:, 0] = below
+        counts[:, 1] = s_hat > 1.0
+        counts[:, 2] = raw > p.force_limit
+        return force, state + counts
