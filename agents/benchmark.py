@@ -4,13 +4,13 @@ conditions; a Markdown table (printed and saved), CSV and JSON beside it, and PN
 Agents: the shipped PPO and SAC policies (``agents/pretrained/<algo>/``, or ``--policy
 NAME=RUN_DIR`` for your own), and the scripted baselines: adaptive (section 4.1), model-free
 (4.2), model-free without reference (4.18), constant force, and the privileged known-mu oracle.
-All run through :func:`agents.evaluate.rollout`, the one evaluation path.
+All run through :func:`pivot_gym.agents.evaluate.evaluate` (the one closed-loop runner) and are
+scored with the names of :mod:`pivot_gym.metrics`.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import time
 from collections.abc import Mapping, Sequence
 from importlib import resources
@@ -18,64 +18,70 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pivot_gym.agents.evaluate import CONDITIONS, Episode, rollout, summarize
 
+from pivot_gym.agents.config import ALGOS
+from pivot_gym.agents.evaluate import CONDITIONS, Episode, evaluate, summarize
+from pivot_gym.argparsing import HelpFormatter
+from pivot_gym.baselines.agents import AGENT_NAMES
 from pivot_gym.io import atomic_write, markdown_table, write_csv, write_json, write_text
+from pivot_gym.metrics import METRICS
+from pivot_gym.runner import AgentFactory
+from pivot_gym.units import DEG
 
-__all__ = ["PRETRAINED_DIR", "agent_factories", "main", "run_benchmark"]
+__all__ = ["DEFAULT_AGENTS", "PRETRAINED_DIR", "TABLE_METRICS", "agent_factories", "main", "run_benchmark"]
 
 # Package data of pivot_gym.agents; pip installs it as plain files.
 PRETRAINED_DIR = Path(str(resources.files("pivot_gym.agents"))) / "pretrained"
-BASELINES = ("adaptive", "model-free", "model-free-noref", "constant", "adaptive-oracle")
-DEFAULT_AGENTS = ("ppo", "sac", *BASELINES)
-
-METRICS = (
-    ("success", "success [%]"),
-    ("rms_error_deg", "RMS error [deg]"),
-    ("final_error_deg", "final error [deg]"),
-    ("max_overshoot_deg", "max overshoot [deg]"),
-    ("slip_mm", "slip [mm]"),
-    ("mean_force_N", "mean force [N]"),
-    ("peak_force_N", "peak force [N]"),
-    ("return", "return"),
+# The learned agents (one shipped policy per algorithm) first, then the scripted baselines.
+DEFAULT_AGENTS = (*ALGOS, *AGENT_NAMES)
+DEFAULT_EPISODES = 50  # per condition
+# Table columns, in order (labels and definitions in pivot_gym.metrics).
+TABLE_METRICS = (
+    "success",
+    "rms_error_deg",
+    "final_error_deg",
+    "max_overshoot_deg",
+    "slip_mm",
+    "mean_force_N",
+    "peak_force_N",
+    "return",
 )
 
 
 def shipped_policies() -> dict[str, Path]:
     """The learned policies that ship in agents/pretrained/ (those present)."""
-    return {a: PRETRAINED_DIR / a for a in ("ppo", "sac") if (PRETRAINED_DIR / a / "model.zip").exists()}
+    return {a: PRETRAINED_DIR / a for a in ALGOS if (PRETRAINED_DIR / a / "model.zip").exists()}
 
 
-def _baseline_factory(name: str):
+def _baseline_factory(name: str) -> AgentFactory:
     from pivot_gym.baselines.agents import make_agent
 
-    def factory(infos: Sequence[Mapping[str, Any]]) -> Any:
+    def factory(info: Mapping[str, Any]) -> Any:
         if name == "adaptive-oracle":
             # Privileged: the oracle is handed each episode's true mu_tors.
-            mu = np.array([info["privileged"]["mu_tors"] for info in infos])
-            return make_agent(name, infos[0], mu_tors=mu)
-        return make_agent(name, infos[0])
+            return make_agent(name, info, mu_tors=np.asarray(info["privileged"]["mu_tors"], dtype=float))
+        return make_agent(name, info)
 
     return factory
 
 
-def _trained_factory(run_dir: Path):
+def _trained_factory(run_dir: Path) -> AgentFactory:
     from pivot_gym.agents.artifacts import load_trained
 
     agent = load_trained(run_dir)
-    return lambda infos: agent
+    return lambda info: agent
 
 
-def agent_factories(names: Sequence[str], policies: Mapping[str, Path]) -> dict[str, Any]:
-    """name -> factory(reset_infos) -> agent. Learned agents come from ``policies[name]``."""
+def agent_factories(names: Sequence[str], policies: Mapping[str, Path]) -> dict[str, AgentFactory]:
+    """name -> factory(reset_info) -> agent. Learned agents come from ``policies[name]``."""
     out = {}
     for name in names:
-        if name in BASELINES:
+        if name in AGENT_NAMES:
             out[name] = _baseline_factory(name)
         elif name in policies:
             out[name] = _trained_factory(Path(policies[name]))
         else:
-            raise ValueError(f"unknown agent {name!r}: not a baseline {BASELINES} and no policy given for it")
+            raise ValueError(f"unknown agent {name!r}: not a baseline {AGENT_NAMES} and no policy given for it")
     return out
 
 
@@ -90,7 +96,7 @@ def _cell(summary: Mapping[str, float], key: str) -> str:
 def run_benchmark(
     agents: Sequence[str] = DEFAULT_AGENTS,
     conditions: Sequence[str] = tuple(CONDITIONS),
-    n_episodes: int = 20,
+    n_episodes: int = DEFAULT_EPISODES,
     seed: int = 0,
     out_dir: Path = Path("results/benchmark"),
     policies: Mapping[str, Path] | None = None,
@@ -111,7 +117,7 @@ def run_benchmark(
     rows, episode_rows = [], []
     for cond in conditions:
         for name, factory in factories.items():
-            eps = rollout(factory, CONDITIONS[cond], n_episodes, seed=seed, env_kwargs=env_kwargs)
+            eps = evaluate(factory, CONDITIONS[cond], n_episodes, seed=seed, env_kwargs=env_kwargs)
             episodes[(name, cond)] = eps
             summary = summarize(eps)
             rows.append({"agent": name, "condition": cond, **summary})
@@ -123,14 +129,18 @@ def run_benchmark(
                         "episode": e.index,
                         "seed": e.seed,
                         "mu_tors": e.mu_tors,
-                        "theta_0_deg": math.degrees(e.theta_0),
-                        "theta_goal_deg": math.degrees(e.theta_goal),
+                        "theta_0_deg": e.theta_0 / DEG,
+                        "theta_goal_deg": e.theta_goal / DEG,
                         **e.metrics,
                     }
                 )
     elapsed = time.perf_counter() - start
     table_rows = [
-        {"condition": r["condition"], "agent": r["agent"], **{label: _cell(r, key) for key, label in METRICS}}
+        {
+            "condition": r["condition"],
+            "agent": r["agent"],
+            **{METRICS[key].label: _cell(r, key) for key in TABLE_METRICS},
+        }
         for r in rows
     ]
     header = (
@@ -139,7 +149,11 @@ def run_benchmark(
         + "\n".join(f"- `{c}`: {CONDITIONS[c].description}" for c in conditions)
         + "\n\n"
     )
-    markdown = header + markdown_table(table_rows, ["condition", "agent", *[lab for _, lab in METRICS]]) + "\n"
+    markdown = (
+        header
+        + markdown_table(table_rows, ["condition", "agent", *[METRICS[key].label for key in TABLE_METRICS]])
+        + "\n"
+    )
     out_dir = Path(out_dir)
     write_text(out_dir / "benchmark.md", markdown)
     write_csv(out_dir / "benchmark.csv", rows)
@@ -179,10 +193,10 @@ def _plot(episodes: dict, agents: list[str], conditions: list[str], out: Path) -
             e = episodes[(name, cond)][0]
             s = e.series
             if not ref_drawn:
-                a1.plot(s["t"], np.degrees(s["theta_ref"]), "k--", lw=1, label="reference")
-                a1.axhline(math.degrees(e.theta_goal), color="k", lw=0.6, ls=":")
+                a1.plot(s["t"], s["theta_ref"] / DEG, "k--", lw=1, label="reference")
+                a1.axhline(e.theta_goal / DEG, color="k", lw=0.6, ls=":")
                 ref_drawn = True
-            a1.plot(s["t"], np.degrees(s["theta"]), lw=1.2, label=name)
+            a1.plot(s["t"], s["theta"] / DEG, lw=1.2, label=name)
             a2.plot(s["t"][1:], s["force"], lw=1.0, label=name)
         a1.set_ylabel("theta [deg]")
         a2.set_ylabel("normal force [N]")
@@ -193,7 +207,7 @@ def _plot(episodes: dict, agents: list[str], conditions: list[str], out: Path) -
         e0 = episodes[(agents[0], cond)][0]
         a1.set_title(
             f"{label} episode ({cond}): mu_tors = {e0.mu_tors:.3e}, "
-            f"{math.degrees(e0.theta_0):.1f} -> {math.degrees(e0.theta_goal):.1f} deg",
+            f"{e0.theta_0 / DEG:.1f} -> {e0.theta_goal / DEG:.1f} deg",
             fontsize=9,
         )
         fig.tight_layout()
@@ -222,22 +236,32 @@ def _plot(episodes: dict, agents: list[str], conditions: list[str], out: Path) -
         ax.set_xlabel("mu_tors [1e-3 m N^-0.3]")
         ax.set_title(title, fontsize=9)
         ax.grid(True, alpha=0.3)
-        ax.axvspan(0.5, 1.0, color="0.9", zorder=0)
+        ax.axvspan(*(1e3 * np.asarray(CONDITIONS["randomized"].mu_tors)), color="0.9", zorder=0)  # training range
     axes[1].set_yscale("log")
     axes[0].legend(fontsize=7)
     fig.tight_layout()
     save(fig, "metrics_vs_mu_tors.png")
 
 
+class _Formatter(HelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Defaults in the option help, the module docstring as written."""
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="pivot-gym benchmark", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    parser = argparse.ArgumentParser(prog="pivot-gym benchmark", description=__doc__, formatter_class=_Formatter)
+    parser.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="episodes per condition")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the episodes (the same for every agent)")
+    parser.add_argument("--out", type=Path, default=Path("results/benchmark"), help="output folder")
+    parser.add_argument(
+        "--agents",
+        nargs="+",
+        default=list(DEFAULT_AGENTS),
+        metavar="NAME",
+        help=f"agents, in table order; choices: {', '.join(DEFAULT_AGENTS)}, or a NAME given with --policy",
     )
-    parser.add_argument("--episodes", type=int, default=50, help="episodes per condition")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=Path("results/benchmark"))
-    parser.add_argument("--agents", nargs="+", default=list(DEFAULT_AGENTS))
-    parser.add_argument("--conditions", nargs="+", default=list(CONDITIONS), choices=list(CONDITIONS))
+    parser.add_argument(
+        "--conditions", nargs="+", default=list(CONDITIONS), choices=list(CONDITIONS), help="mu_tors conditions"
+    )
     parser.add_argument(
         "--policy",
         action="append",
@@ -245,18 +269,27 @@ def main(argv: list[str] | None = None) -> int:
         metavar="NAME=RUN_DIR",
         help="a trained run to include (repeatable); e.g. --policy myppo=runs/ppo_seed0",
     )
-    parser.add_argument("--no-plots", action="store_true")
+    parser.add_argument("--no-plots", action="store_true", help="tables only (no matplotlib needed)")
     args = parser.parse_args(argv)
+    if args.episodes < 1:
+        parser.error(f"--episodes must be >= 1, got {args.episodes}")
     policies = shipped_policies()
-    agents = list(args.agents)
+    given: dict[str, Path] = {}
     for spec in args.policy:
         name, sep, path = spec.partition("=")
         if not sep or not name or not path:
             parser.error(f"--policy expects NAME=RUN_DIR, got {spec!r}")
-        policies[name] = Path(path)
-        if name not in agents:
-            agents.append(name)
-    missing = [a for a in agents if a not in BASELINES and a not in policies]
+        given[name] = Path(path)
+    # Every name must be known before anything runs or is written.
+    known = [*DEFAULT_AGENTS, *(n for n in given if n not in DEFAULT_AGENTS)]
+    unknown = [a for a in args.agents if a not in known]
+    if unknown:
+        parser.error(
+            f"argument --agents: unknown agent(s) {', '.join(map(repr, unknown))} (choose from {', '.join(known)})"
+        )
+    policies.update(given)
+    agents = list(args.agents) + [n for n in given if n not in args.agents]
+    missing = [a for a in agents if a not in AGENT_NAMES and a not in policies]
     if missing:
         print(f"note: no policy found for {missing} (looked in {PRETRAINED_DIR}); skipping them")
         agents = [a for a in agents if a not in missing]

@@ -1,25 +1,50 @@
-"""One evaluation path for every agent: trained SB3 models and scripted baselines alike.
+"""The evaluation protocol shared by the benchmark and the sweeps: conditions and seeded episodes.
 
 An agent is anything with SB3's ``predict(observation, state, episode_start, deterministic)``
-on batched observations. The episodes of a condition are fixed by ``(seed, condition)``: each
-episode resets its env with its own seed (which fixes the start and goal angles) and the
-condition's mu_tors, so every agent faces exactly the same episodes. The episodes of one
-condition run side by side, one batched ``predict`` per control step, without autoreset.
+on batched observations: trained models and scripted baselines alike. The episodes of a condition
+are fixed by ``(seed, condition)``: each episode resets its env with its own seed (which fixes the
+start and goal angles) and the condition's mu_tors, so every agent faces exactly the same
+episodes. They run side by side through :func:`pivot_gym.runner.run`, the one closed-loop runner,
+and are scored with the metric vocabulary of :mod:`pivot_gym.metrics`.
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
-__all__ = ["CONDITIONS", "Condition", "Episode", "episode_options", "rollout", "summarize"]
+from pivot_gym.metrics import episode_metrics
+from pivot_gym.metrics import summarize as summarize_metrics
+from pivot_gym.params import MU_TORS_THESIS_MISMATCH, THESIS_TABLE_3_1
+from pivot_gym.runner import AgentFactory, run
+from pivot_gym.task_config import DEFAULT_RANDOMIZATION
 
-DEG = 180.0 / math.pi
+__all__ = [
+    "CONDITIONS",
+    "EPISODE_METRICS",
+    "Condition",
+    "Episode",
+    "episode_options",
+    "evaluate",
+    "summarize",
+]
+
+# What the benchmark reports per episode (pivot_gym.metrics defines each), in column order.
+EPISODE_METRICS = (
+    "success",
+    "rms_error_deg",
+    "final_error_deg",
+    "max_overshoot_deg",
+    "slip_mm",
+    "mean_force_N",
+    "peak_force_N",
+    "return",
+    "terminated",
+    "steps",
+)
 
 
 @dataclass(frozen=True)
@@ -28,26 +53,41 @@ class Condition:
 
     name: str
     mu_tors: float | tuple[float, float]
-    description: str = ""
+    source: str
+
+    @property
+    def description(self) -> str:
+        """E.g. "mu_tors = 0.643e-3 (Table 3.1)" -- written from the value, never retyped."""
+        if isinstance(self.mu_tors, tuple):
+            lo, hi = self.mu_tors
+            return f"mu_tors ~ U[{_milli(lo)}, {_milli(hi)}] ({self.source})"
+        return f"mu_tors = {_milli(self.mu_tors)} ({self.source})"
 
 
+def _milli(value: float) -> str:
+    """0.643e-3 -> "0.643e-3", 1e-3 -> "1.0e-3"."""
+    text = f"{value * 1e3:g}"
+    return f"{text if '.' in text else text + '.0'}e-3"
+
+
+_TRAINING_RANGE = DEFAULT_RANDOMIZATION["mu_tors"]
 # The thesis's nominal and mismatch coefficients, the env's training randomization range, and
-# values outside it on both sides.
+# values outside it on both sides (these two exist only here).
 CONDITIONS: dict[str, Condition] = {
     c.name: c
     for c in (
-        Condition("nominal", 0.643e-3, "mu_tors = 0.643e-3 (Table 3.1)"),
-        Condition("mismatch", 0.85e-3, "mu_tors = 0.85e-3 (Table 5.1, second value)"),
-        Condition("randomized", (0.5e-3, 1.0e-3), "mu_tors ~ U[0.5e-3, 1.0e-3] (training range)"),
-        Condition("low", 0.4e-3, "mu_tors = 0.4e-3 (below the training range)"),
-        Condition("high", 1.25e-3, "mu_tors = 1.25e-3 (above the training range)"),
+        Condition("nominal", THESIS_TABLE_3_1.contact.mu_tors, "Table 3.1"),
+        Condition("mismatch", MU_TORS_THESIS_MISMATCH, "Table 5.1, second value"),
+        Condition("randomized", (float(_TRAINING_RANGE[0]), float(_TRAINING_RANGE[1])), "training range"),
+        Condition("low", 0.4e-3, "below the training range"),
+        Condition("high", 1.25e-3, "above the training range"),
     )
 }
 
 
 @dataclass
 class Episode:
-    """One finished episode: scalar metrics and its time series."""
+    """One finished episode: its metrics (pivot_gym.metrics names) and its time series."""
 
     condition: str
     index: int
@@ -71,96 +111,48 @@ def episode_options(condition: Condition, n: int, seed: int) -> list[tuple[int, 
     return [(int(s), {"mu_tors": float(m)}) for s, m in zip(seeds, mus, strict=True)]
 
 
-AgentFactory = Callable[[Sequence[Mapping[str, Any]]], Any]
-
-
-def rollout(
+def evaluate(
     make_agent: AgentFactory,
     condition: Condition,
     n_episodes: int,
     seed: int = 0,
-    env_id: str = "PivotEnv-v0",
     env_kwargs: Mapping[str, Any] | None = None,
 ) -> list[Episode]:
-    """Run ``n_episodes`` of ``condition`` side by side; ``make_agent(reset_infos)`` builds the
-    agent once the episodes' reset infos are known (scripted agents read known parameters
-    from them; the privileged oracle reads its true mu_tors)."""
-    import pivot_gym  # noqa: F401  (registers the env)
+    """Run the ``n_episodes`` of ``condition`` side by side and score them.
 
+    ``make_agent(reset_info)`` builds the agent once the episodes' reset info (the vector env's,
+    one row per episode) is known: scripted agents read the known parameters from it, the
+    privileged oracle its true mu_tors. ``env_kwargs`` are PivotEnv-v0's (``max_episode_steps``
+    included; default 600).
+    """
     specs = episode_options(condition, n_episodes, seed)
-    envs = [gym.make(env_id, **dict(env_kwargs or {})) for _ in range(n_episodes)]
-    try:
-        first = [env.reset(seed=s, options=o) for env, (s, o) in zip(envs, specs, strict=True)]
-        obs = np.stack([o for o, _ in first])
-        infos = [i for _, i in first]
-        agent = make_agent(infos)
-        series: list[dict[str, list[float]]] = [
-            {
-                "t": [0.0],
-                "theta": [float(i["theta_0"])],
-                "theta_ref": [float(o[2])],
-                "force": [],
-                "slip": [0.0],
-                "reward": [],
-            }
-            for o, i in zip(obs, infos, strict=True)
-        ]
-        done = np.zeros(n_episodes, bool)
-        last_info: list[dict] = [{} for _ in range(n_episodes)]
-        state = None
-        episode_start = np.ones(n_episodes, bool)
-        track_sq = np.zeros(n_episodes)
-        steps = np.zeros(n_episodes, int)
-        while not done.all():
-            actions, state = agent.predict(obs, state=state, episode_start=episode_start, deterministic=True)
-            episode_start[:] = False
-            actions = np.asarray(actions).reshape(n_episodes, -1)
-            for i in np.flatnonzero(~done):
-                o, r, term, trunc, info = envs[i].step(actions[i])
-                obs[i] = o
-                s = series[i]
-                s["t"].append(float(o[9]))
-                s["theta"].append(float(envs[i].unwrapped.plant_state[0]))
-                s["theta_ref"].append(float(o[2]))
-                s["force"].append(float(info["force"]))
-                s["slip"].append(float(info["slip"]))
-                s["reward"].append(float(r))
-                track_sq[i] += float(info["tracking_error"]) ** 2
-                steps[i] += 1
-                last_info[i] = info
-                if term or trunc:
-                    done[i] = True
-                    last_info[i] = {**info, "terminated": bool(term)}
-    finally:
-        for env in envs:
-            env.close()
+    tr = run(make_agent, [s for s, _ in specs], [o for _, o in specs], env_kwargs=env_kwargs)
     episodes = []
-    for i, ((s, o), info0) in enumerate(zip(specs, infos, strict=True)):
-        ser = {k: np.asarray(v) for k, v in series[i].items()}
-        fin = last_info[i]
-        goal = float(info0["theta_goal"])
-        metrics = {
-            "success": float(bool(fin.get("is_success", False))),
-            "rms_error_deg": math.sqrt(track_sq[i] / max(steps[i], 1)) * DEG,
-            "final_error_deg": abs(ser["theta"][-1] - goal) * DEG,
-            "max_overshoot_deg": float(fin.get("overshoot", 0.0)) * DEG,
-            "slip_mm": abs(float(fin.get("slip", 0.0))) * 1e3,
-            "mean_force_N": float(np.mean(ser["force"])) if ser["force"].size else 0.0,
-            "peak_force_N": float(np.max(ser["force"])) if ser["force"].size else 0.0,
-            "return": float(np.sum(ser["reward"])),
-            "terminated": float(fin.get("terminated", False)),
-            "steps": float(steps[i]),
+    for i, (s, o) in enumerate(specs):
+        ep = tr.episode(i)
+        series = {
+            "t": ep.t,
+            "theta": ep.theta[:, 0],
+            "theta_ref": ep.observed("theta_ref")[:, 0],
+            "force": ep.force[:, 0],
+            "slip": ep.y[:, 0],
+            "reward": ep.reward[:, 0],
         }
-        episodes.append(Episode(condition.name, i, s, o["mu_tors"], float(info0["theta_0"]), goal, metrics, ser))
+        episodes.append(
+            Episode(
+                condition.name,
+                i,
+                s,
+                o["mu_tors"],
+                float(ep.theta_0[0]),
+                float(ep.theta_goal[0]),
+                episode_metrics(ep, EPISODE_METRICS),
+                series,
+            )
+        )
     return episodes
 
 
 def summarize(episodes: Sequence[Episode]) -> dict[str, float]:
     """Mean and standard deviation over episodes of every metric (success as a rate)."""
-    out: dict[str, float] = {"episodes": float(len(episodes))}
-    keys = episodes[0].metrics.keys() if episodes else []
-    for key in keys:
-        values = np.array([e.metrics[key] for e in episodes])
-        out[f"{key}_mean"] = float(values.mean())
-        out[f"{key}_std"] = float(values.std())
-    return out
+    return summarize_metrics([e.metrics for e in episodes])

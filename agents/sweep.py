@@ -3,7 +3,7 @@
 A sweep file (``configs/sweeps/<name>.yaml``) names a grid -- algorithm, seeds, mu_tors
 randomization range, control period and any training hyperparameter -- whose Cartesian
 product becomes one Ray task per trial. Each trial trains with :func:`agents.train.train` and
-evaluates with :func:`agents.evaluate.rollout` into its own directory
+evaluates with :func:`agents.evaluate.evaluate` into its own directory
 ``<out>/trials/<trial id>/``; ``metrics.json`` is written atomically *last*, so it marks a
 finished trial. Rerunning an interrupted sweep skips every trial that has it: nothing done is
 lost or redone. ``--address auto`` or ``HOST:PORT`` joins an existing Ray cluster; without it a
@@ -135,7 +135,7 @@ def run_trial(params: dict[str, Any], trial: dict[str, Any], trial_dir: str, thr
     torch.set_num_threads(threads)
     from pivot_gym.agents.artifacts import load_trained
     from pivot_gym.agents.config import load_train_config
-    from pivot_gym.agents.evaluate import CONDITIONS, rollout, summarize
+    from pivot_gym.agents.evaluate import CONDITIONS, evaluate, summarize
     from pivot_gym.agents.train import train
 
     out = Path(trial_dir)
@@ -171,8 +171,8 @@ def run_trial(params: dict[str, Any], trial: dict[str, Any], trial_dir: str, thr
     eval_kwargs = {k: v for k, v in env_kwargs.items() if k in ("control_period", "max_episode_steps")}
     results = {}
     for cond in trial.get("eval_conditions", ["nominal", "randomized"]):
-        eps = rollout(
-            lambda infos: agent,
+        eps = evaluate(
+            lambda info: agent,
             CONDITIONS[cond],
             int(trial.get("eval_episodes", 10)),
             seed=int(trial.get("eval_seed", 0)),

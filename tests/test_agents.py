@@ -8,12 +8,13 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
+from stable_baselines3.common.callbacks import BaseCallback
+
 from pivot_gym.agents.artifacts import load_trained
 from pivot_gym.agents.benchmark import run_benchmark
 from pivot_gym.agents.config import load_train_config
 from pivot_gym.agents.evaluate import CONDITIONS, episode_options
 from pivot_gym.agents.train import train
-from stable_baselines3.common.callbacks import BaseCallback
 
 TINY = {
     "ppo": """PivotEnv-v0:

@@ -38,6 +38,8 @@ LAYER_OF_PACKAGE = {
 }
 # Modules directly in pivot_gym/ that are not the env library.
 LAYER_OF_MODULE = {
+    "pivot_gym.runner": RUNNER,
+    "pivot_gym.metrics": RUNNER,
     "pivot_gym.cli": CLI,
     "pivot_gym.__main__": CLI,
 }
