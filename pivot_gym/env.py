@@ -7,7 +7,7 @@ Drawing lives in :mod:`pivot_gym.render`, imported on the first ``render()``.
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -28,6 +28,9 @@ from pivot_gym.task_kernels import (
     O_TERMINATED,
     O_TRACK_ERR,
 )
+
+if TYPE_CHECKING:  # render.py imports matplotlib: only on the first render()
+    from pivot_gym.render import PivotRenderer
 
 __all__ = ["PivotEnv", "make_config"]
 
@@ -166,7 +169,10 @@ class PivotEnv(gym.Env[np.ndarray, np.ndarray]):
     * v0: initial version.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 100}
+    # An instance attribute on gym.Env, set on the class as Gymnasium's envs do (gym.make reads
+    # the class's render_modes); __init__ replaces it with a copy carrying this env's frame rate.
+    # Not a ClassVar (ruff's RUF012), which mypy refuses over the base class's instance attribute.
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array", "human"], "render_fps": 100}  # noqa: RUF012
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -180,7 +186,7 @@ class PivotEnv(gym.Env[np.ndarray, np.ndarray]):
         self._actions = np.zeros(1)
         self._idx = np.zeros(1, dtype=np.int64)
         self._needs_reset = True
-        self._renderer = None
+        self._renderer: PivotRenderer | None = None
 
     # ---- Gymnasium API ----------------------------------------------------------------------
     def reset(

@@ -36,7 +36,8 @@ def _interactive_backend() -> bool:
     except ImportError:  # matplotlib < 3.9
         from matplotlib import rcsetup
 
-        names = rcsetup.interactive_bk
+        # Gone from matplotlib 3.9 on, whose bundled stubs (what mypy sees) therefore lack it.
+        names = rcsetup.interactive_bk  # type: ignore[attr-defined]
     return backend in {name.lower() for name in names}
 
 
@@ -52,6 +53,8 @@ class PivotRenderer:
             raise ValueError(f"render mode must be 'rgb_array' or 'human', got {mode!r}")
         self.mode = mode
         self._shown = False
+        # rgb_array: the off-screen canvas whose pixels draw() returns; human: pyplot's own canvas.
+        self._agg: FigureCanvasAgg | None = None
         if mode == "human":
             import matplotlib.pyplot as plt
 
@@ -62,11 +65,11 @@ class PivotRenderer:
             self.fig = plt.figure(figsize=(_SIZE_IN, _SIZE_IN), dpi=_DPI)
         else:
             self.fig = Figure(figsize=(_SIZE_IN, _SIZE_IN), dpi=_DPI)
-            FigureCanvasAgg(self.fig)
+            self._agg = FigureCanvasAgg(self.fig)
         self.ax = self.fig.add_axes((0.02, 0.02, 0.96, 0.96))
         self.ax.set_aspect("equal")
         self.ax.set_axis_off()
-        self._scale = None
+        self._scale: float | None = None  # half-width of the view, m; set by _layout on the first draw
         (self._goal,) = self.ax.plot([], [], ":", color="tab:green", lw=2, label="goal")
         (self._ref,) = self.ax.plot([], [], "--", color="tab:orange", lw=2, label="reference")
         (self._obj,) = self.ax.plot([], [], "-", color="tab:blue", lw=8, solid_capstyle="round", label="object")
@@ -81,7 +84,8 @@ class PivotRenderer:
         self._text = self.ax.text(0.02, 0.98, "", transform=self.ax.transAxes, va="top", family="monospace", fontsize=8)
         self.ax.legend(loc="lower left", fontsize=7, frameon=False)
 
-    def _layout(self, l_center: float) -> None:
+    def _layout(self, l_center: float) -> float:
+        """Fit the view and the fixed artists to an object of this l_center; return the scale."""
         s = 2.4 * l_center if l_center > 0 else 0.1
         self._scale = s
         self.ax.set_xlim(-s, s)
@@ -90,12 +94,36 @@ class PivotRenderer:
         self._pad.set_radius(0.06 * s)
         self._gauge_bg.set_bounds(0.85 * s, -0.9 * s, 0.08 * s, 1.0 * s)
         self._gauge_label.set_position((0.89 * s, -0.92 * s))
+        return s
 
     def draw(self, snap: dict[str, float]) -> np.ndarray | None:
-        """Update the figure from a snapshot (theta, y, theta_ref, theta_goal, force, ...)."""
-        if self._scale is None or not math.isclose(self._scale, 2.4 * snap["l_center"]):
-            self._layout(snap["l_center"])
+        """Draw a snapshot: "human" shows it and returns None, "rgb_array" returns :meth:`frame`."""
+        if self.mode != "human":
+            return self.frame(snap)
+        self._update(snap)
+        if self._interactive:
+            if not self._shown:
+                self._plt.show(block=False)
+                self._shown = True
+            self.fig.canvas.draw_idle()
+            self._plt.pause(1e-3)
+        else:
+            self.fig.canvas.draw()
+        return None
+
+    def frame(self, snap: dict[str, float]) -> np.ndarray:
+        """The (H, W, 3) uint8 frame of a snapshot, drawn off-screen ("rgb_array" mode only)."""
+        if self._agg is None:
+            raise RuntimeError("PivotRenderer.frame needs render mode 'rgb_array', this renderer is 'human'")
+        self._update(snap)
+        self._agg.draw()
+        return np.asarray(self._agg.buffer_rgba())[..., :3].copy()
+
+    def _update(self, snap: dict[str, float]) -> None:
+        """Update the artists from a snapshot (theta, y, theta_ref, theta_goal, force, ...)."""
         s = self._scale
+        if s is None or not math.isclose(s, 2.4 * snap["l_center"]):
+            s = self._layout(snap["l_center"])
         length = 2.0 * snap["l_center"] if snap["l_center"] > 0 else 0.5 * s
         y = snap["y"]
 
@@ -116,20 +144,8 @@ class PivotRenderer:
             f"goal {math.degrees(snap['theta_goal']):6.2f})\n"
             f"f_n = {snap['force']:5.2f} N   slip y = {1e3 * y:+.4f} mm"
         )
-        if self.mode == "human":
-            if self._interactive:
-                if not self._shown:
-                    self._plt.show(block=False)
-                    self._shown = True
-                self.fig.canvas.draw_idle()
-                self._plt.pause(1e-3)
-            else:
-                self.fig.canvas.draw()
-            return None
-        self.fig.canvas.draw()
-        return np.asarray(self.fig.canvas.buffer_rgba())[..., :3].copy()
 
     def close(self) -> None:
+        """Close the pyplot window (human mode); the envs drop the renderer afterwards."""
         if self.mode == "human":
             self._plt.close(self.fig)
-        self.fig = None

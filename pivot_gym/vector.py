@@ -11,7 +11,7 @@ with reward 0, ``terminated = truncated = False``, and its reset info (masked by
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -21,6 +21,9 @@ from pivot_gym.env import action_space, make_config, observation_space
 from pivot_gym.registration import DEFAULT_MAX_EPISODE_STEPS
 from pivot_gym.task_batch import TaskBatch
 from pivot_gym.task_kernels import E_STEPS, O_REWARD, O_SUCCESS, O_TERMINATED, OUT_INDEX
+
+if TYPE_CHECKING:  # render.py imports matplotlib: only on the first render()
+    from pivot_gym.render import PivotRenderer
 
 __all__ = ["PivotVectorEnv"]
 
@@ -56,7 +59,10 @@ class PivotVectorEnv(VectorEnv):
     envs. Infos are dicts of arrays with ``_key`` masks (Gymnasium's vector convention).
     """
 
-    metadata: ClassVar[dict[str, Any]] = {
+    # An instance attribute on VectorEnv, set on the class as Gymnasium's envs do; __init__
+    # replaces it with a copy carrying this env's frame rate. Not a ClassVar (ruff's RUF012),
+    # which mypy refuses over the base class's instance attribute.
+    metadata: dict[str, Any] = {  # noqa: RUF012
         "render_modes": ["rgb_array"],
         "render_fps": 100,
         "autoreset_mode": AutoresetMode.NEXT_STEP,
@@ -89,7 +95,7 @@ class PivotVectorEnv(VectorEnv):
         self._actions = np.zeros(self.num_envs)
         self._prev_done = np.zeros(self.num_envs, dtype=np.bool_)
         self._needs_reset = True
-        self._renderer = None
+        self._renderer: PivotRenderer | None = None
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -170,7 +176,7 @@ class PivotVectorEnv(VectorEnv):
             from pivot_gym.render import PivotRenderer
 
             self._renderer = PivotRenderer(self.render_mode)
-        return tuple(self._renderer.draw(self._batch.snapshot(i)) for i in range(self.num_envs))
+        return tuple(self._renderer.frame(self._batch.snapshot(i)) for i in range(self.num_envs))
 
     def close_extras(self, **kwargs: Any) -> None:
         if self._renderer is not None:
