@@ -19,6 +19,7 @@ from pivot_gym.task_batch import TaskBatch
 from pivot_gym.task_config import TaskConfig
 from pivot_gym.task_kernels import (
     E_GOAL,
+    E_STEPS,
     E_THETA0,
     O_FORCE,
     O_OVERSHOOT,
@@ -32,9 +33,15 @@ from pivot_gym.task_kernels import (
 if TYPE_CHECKING:  # render.py imports matplotlib: only on the first render()
     from pivot_gym.render import PivotRenderer
 
-__all__ = ["PivotEnv", "make_config"]
+__all__ = ["PivotEnv", "ResetNeededError", "make_config"]
 
 _ACTION_SHAPE = (1,)
+
+
+class ResetNeededError(gym.error.ResetNeeded, RuntimeError):
+    """``PivotEnv.step`` without a running episode: before the first ``reset()`` or after a step
+    returned ``terminated=True``. Both Gymnasium's ``ResetNeeded`` and a ``RuntimeError``, so that
+    either ``except`` catches it."""
 
 
 def make_config(owner: str, kwargs: dict[str, Any]) -> TaskConfig:
@@ -140,6 +147,14 @@ class PivotEnv(gym.Env[np.ndarray, np.ndarray]):
     i.e. `|theta - theta_goal| <= 1 deg`, overshoot `<= 1 deg`, `|y| <= 0.5 mm` and not lost
     (tolerances `success_angle_tol`, `success_overshoot_tol`, `success_slip_tol`).
 
+    After a step returned `terminated=True`, the next `step()` raises `pivot_gym.env.ResetNeededError`
+    (a `RuntimeError`, and Gymnasium's `ResetNeeded`, as before the first `reset()`) and changes
+    nothing: call `reset()`. It raises rather than warns because stepping on would silently
+    simulate a lost or overshot object, and any data collected so would be wrong. Truncation is the
+    `TimeLimit` wrapper's, which the env cannot see: reset after `truncated=True` as well (the
+    wrapper does not refuse a further step; it keeps returning `truncated=True`).
+    `PivotVectorEnv` autoresets instead.
+
     ## Arguments
     `gymnasium.make("PivotEnv-v0", **kwargs)`; angles in rad.
 
@@ -165,6 +180,11 @@ class PivotEnv(gym.Env[np.ndarray, np.ndarray]):
     | `success_overshoot_tol` | float       | 1 deg       | success: largest overshoot                     |
     | `success_slip_tol`      | float       | 5e-4        | success: final `|y|`, m                        |
 
+    Settings whose derived sizes are absurd raise `ValueError` naming them, the size and the limit:
+    a reference table `(move_time + 40 / lambda0) / control_period` over
+    `task_config.MAX_REFERENCE_ROWS` (5e6) rows, `substeps` over `MAX_SUBSTEPS` (1e6), and a
+    `force_limit` that is not a positive finite float32 (the spaces are float32); see docs/env.md.
+
     ## Version History
     * v0: initial version.
     """
@@ -185,7 +205,7 @@ class PivotEnv(gym.Env[np.ndarray, np.ndarray]):
         self._batch = TaskBatch(self.config, 1)
         self._actions = np.zeros(1)
         self._idx = np.zeros(1, dtype=np.int64)
-        self._needs_reset = True
+        self._needs_reset = True  # no running episode: before the first reset, after a termination
         self._renderer: PivotRenderer | None = None
 
     # ---- Gymnasium API ----------------------------------------------------------------------
@@ -203,7 +223,11 @@ class PivotEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
-            raise gym.error.ResetNeeded("PivotEnv: call reset() before step()")
+            if self._batch.episode[0, E_STEPS] == 0:
+                raise ResetNeededError("PivotEnv: call reset() before the first step()")
+            raise ResetNeededError(
+                "PivotEnv: the episode has ended (the last step returned terminated=True); call reset() before step()"
+            )
         if type(action) is not np.ndarray or action.shape != _ACTION_SHAPE:
             action = np.asarray(action)
             if action.shape != _ACTION_SHAPE:
@@ -219,9 +243,11 @@ class PivotEnv(gym.Env[np.ndarray, np.ndarray]):
             "overshoot": out[O_OVERSHOOT],
             "is_success": out[O_SUCCESS] != 0.0,
         }
+        terminated = out[O_TERMINATED] != 0.0
+        self._needs_reset = terminated
         if self.render_mode == "human":
             self.render()
-        return batch.obs[0].copy(), out[O_REWARD], out[O_TERMINATED] != 0.0, False, info
+        return batch.obs[0].copy(), out[O_REWARD], terminated, False, info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:

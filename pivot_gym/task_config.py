@@ -26,6 +26,9 @@ __all__ = [
     "ANGLE_FIELDS",
     "DEFAULT_MIN_MOVE",
     "DEFAULT_RANDOMIZATION",
+    "FLOAT32_MAX",
+    "MAX_REFERENCE_ROWS",
+    "MAX_SUBSTEPS",
     "OPTION_KEYS",
     "RANDOMIZABLE",
     "RewardWeights",
@@ -57,6 +60,23 @@ DEFAULT_RANDOMIZATION: dict[str, tuple[float, float]] = {
 DEFAULT_MIN_MOVE = 15.0 * DEG  # drawn goals lie at least this far below the drawn start
 
 _HALF_PI = 0.5 * math.pi
+
+# Limits on what a setting sizes, so that a typo (control_period=1e-9, move_time=1e9) fails at
+# construction with the settings named, not deep inside numpy with "Unable to allocate 131 TiB".
+#
+# The reference table (task_kernels.reference_table) samples move_time + 40 / lambda0 seconds at
+# the control period, whatever the episode length (later steps read its final row). 5e6 rows are
+# 120 MB (float64 x 3; building it peaks at about 0.6 GB and takes about a second). That covers
+# 125 s of reference at the finest step in use (2.5e-5 s, the "fine" rate of experiments/), 500 s
+# at the thesis's 1e-4 s; the longest in use is 22 s (section 5.3.2's move_time 6 s + 16 s) at
+# 2.5e-5 s = 880,001 rows, and the default settings need 1,801.
+MAX_REFERENCE_ROWS = 5_000_000
+# Plant steps per action: no array, but every step costs substeps x about 50 ns per env. 1e6 is
+# 50 ms per env step (a 600-step episode over 30 s) and 2,500x the most in use (400: 2.5e-5 s
+# plant steps under the default 10 ms action); beyond it a step is a hang, not a finer result.
+MAX_SUBSTEPS = 1_000_000
+# The observation and action spaces are float32 Boxes (what SB3 and most RL code expect).
+FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
 @dataclass(frozen=True)
@@ -178,13 +198,26 @@ class TaskConfig:
             object.__setattr__(self, name, value)
         if not isinstance(self.substeps, (int, np.integer)) or isinstance(self.substeps, bool) or self.substeps < 1:
             raise ValueError(f"substeps must be a positive integer, got {self.substeps!r}")
+        if self.substeps > MAX_SUBSTEPS:
+            raise ValueError(
+                f"substeps = {self.substeps!r} is over the limit of MAX_SUBSTEPS = {MAX_SUBSTEPS:,} plant steps per "
+                f"action (each costs about 50 ns per env and step; the plant step would be control_period / "
+                f"substeps = {self.control_period / self.substeps:.3g} s); use fewer substeps"
+            )
         object.__setattr__(self, "substeps", int(self.substeps))
+        if not self.plant_dt > 0:
+            raise ValueError(
+                f"the plant step control_period / substeps = {self.control_period!r} s / {self.substeps} "
+                f"underflows to {self.plant_dt!r} s"
+            )
+        self._check_float32_force_limit()
         for name in ("normalized_action", "tracking"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise TypeError(f"{name} must be a bool, got {getattr(self, name)!r}")
             object.__setattr__(self, name, bool(getattr(self, name)))
-        # Reference settings are validated by Reference itself.
+        # Reference settings are validated by Reference itself; then the size of its table.
         self.reference(0.0, -1.0)
+        self._check_reference_rows()
         weights = self.reward_weights
         if weights is None:
             weights = RewardWeights()
@@ -199,6 +232,35 @@ class TaskConfig:
             raise TypeError(f"reward_weights must be a RewardWeights or a dict, got {type(weights).__name__}")
         object.__setattr__(self, "reward_weights", weights)
         object.__setattr__(self, "ranges", self._validated_ranges())
+
+    def _check_float32_force_limit(self) -> None:
+        """force_limit is the observation's last_force bound (and, with ``normalized_action=False``,
+        the action space's high): both are float32, so it must be a positive finite float32."""
+        with np.errstate(over="ignore", under="ignore"):
+            as_float32 = float(np.float32(self.force_limit))
+        if not math.isfinite(as_float32):
+            raise ValueError(
+                f"force_limit = {self.force_limit!r} N overflows float32 (largest finite {FLOAT32_MAX:.8g}): it is the "
+                f"bound of the float32 observation field last_force and of the force action"
+            )
+        if as_float32 == 0.0:
+            raise ValueError(
+                f"force_limit = {self.force_limit!r} N rounds to 0 in float32: it is the bound of the float32 "
+                f"observation field last_force and of the force action"
+            )
+
+    def _check_reference_rows(self) -> None:
+        """Reject a reference table of more than MAX_REFERENCE_ROWS rows, before it is allocated."""
+        if not self.tracking:
+            return
+        samples = self.reference_span / self.control_period  # a float: inf or huge values are caught here
+        if not samples <= MAX_REFERENCE_ROWS - 2:
+            raise ValueError(
+                f"the reference table would have (move_time + 40 / lambda0) / control_period = ({self.move_time!r} s + "
+                f"40 / {self.lambda0!r} rad/s) / {self.control_period!r} s = {samples:.4g} rows, over the limit of "
+                f"MAX_REFERENCE_ROWS = {MAX_REFERENCE_ROWS:,} ({MAX_REFERENCE_ROWS * 24 // 10**6} MB); use a longer "
+                f"control_period, a shorter move_time or a larger lambda0"
+            )
 
     def _validated_ranges(self) -> dict[str, tuple[float, float]]:
         spec: dict[str, object] = dict(DEFAULT_RANDOMIZATION)
@@ -248,6 +310,20 @@ class TaskConfig:
     def plant_dt(self) -> float:
         """Plant step in s (control_period / substeps)."""
         return self.control_period / self.substeps
+
+    @property
+    def reference_span(self) -> float:
+        """Seconds of reference the table samples, ``move_time + 40 / lambda0``: past it the filter
+        transient is below 1e-16 and the reference is its exact final rest."""
+        return self.move_time + 40.0 / self.lambda0
+
+    @property
+    def reference_rows(self) -> int:
+        """Rows of :func:`~pivot_gym.task_kernels.reference_table`: a sample every control period
+        over :attr:`reference_span` and its final rest (only the rest with ``tracking=False``)."""
+        if not self.tracking:
+            return 1
+        return math.ceil(self.reference_span / self.control_period) + 2
 
     @property
     def reference_settings(self) -> dict[str, Any]:

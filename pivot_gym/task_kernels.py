@@ -152,11 +152,12 @@ def reference_table(config: TaskConfig) -> np.ndarray:
     The reference is affine in the move (theta_m = theta_0 + (theta_d - theta_0) u(t)), so one
     table serves every episode and env. Past ``move_time + 40 / lambda0`` the filter transient is
     below 1e-16 and the table ends in its exact limit (1, 0, 0), used for every later step.
+    Its length, ``config.reference_rows``, is bounded by TaskConfig (``MAX_REFERENCE_ROWS``).
     """
     limit = pack(REF_FIELDS, _REF_LIMIT)[None, :]
     if not config.tracking:
         return limit
-    n = math.ceil((config.move_time + 40.0 / config.lambda0) / config.control_period) + 1
+    n = config.reference_rows - 1  # samples at t = 0, period, ..., then the limit row
     sample = config.reference(0.0, 1.0)(np.arange(n) * config.control_period)
     table = np.stack([getattr(sample, name) for name in REF_FIELDS], axis=1)
     return np.ascontiguousarray(np.vstack([table, limit]))

@@ -22,9 +22,11 @@ DT = 0.002  # default plant step (10 ms / 5 substeps)
 @pytest.mark.parametrize("model", ["combined", "rotational"])
 def test_scalar_external_load_is_what_the_plant_gets(model: str) -> None:
     """Every step equals plant.step with the same load, bit for bit; friction is the plant's."""
-    env = PivotEnv(normalized_action=False, model=model)
+    # The load turns the object past the goal at step 30: no overshoot limit, so that the episode
+    # runs on (a terminated episode refuses further steps) and the change of load at step 30 is seen.
+    env = PivotEnv(normalized_action=False, model=model, overshoot_limit=math.pi)
     env.reset(seed=0, options=PINNED)
-    free = PivotEnv(normalized_action=False, model=model)
+    free = PivotEnv(normalized_action=False, model=model, overshoot_limit=math.pi)
     free.reset(seed=0, options=PINNED)
     params = env.plant_params
     env.set_external_load(0.3, -0.02)
