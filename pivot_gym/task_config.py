@@ -69,7 +69,7 @@ _HALF_PI = 0.5 * math.pi
 # 120 MB (float64 x 3; building it peaks at about 0.6 GB and takes about a second). That covers
 # 125 s of reference at the finest step in use (2.5e-5 s, the "fine" rate of experiments/), 500 s
 # at the thesis's 1e-4 s; the longest in use is 22 s (section 5.3.2's move_time 6 s + 16 s) at
-# 2.5e-5 s = 880,001 rows, and the default settings need 1,801.
+# 2.5e-5 s = 880,002 rows, and the default settings need 1,802.
 MAX_REFERENCE_ROWS = 5_000_000
 # Plant steps per action: no array, but every step costs substeps x about 50 ns per env. 1e6 is
 # 50 ms per env step (a 600-step episode over 30 s) and 2,500x the most in use (400: 2.5e-5 s
