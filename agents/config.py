@@ -346,7 +346,8 @@ def try_config(cfg: TrainConfig) -> None:
         env = gym.make(cfg.env_id, **cfg.env_kwargs)
     except (TypeError, ValueError, gym.error.Error) as exc:
         raise ConfigError(f"{cfg.source}: {cfg.env_id}.env_kwargs: {exc}") from None
-    venv = DummyVecEnv([lambda: env])
+    # n_envs envs, as training will have: SB3 sizes its buffers (and checks batch sizes) by them.
+    venv = DummyVecEnv([lambda: env] + [lambda: gym.make(cfg.env_id, **cfg.env_kwargs)] * (cfg.n_envs - 1))
     try:
         algo_class(cfg.algo)(cfg.policy, venv, device="cpu", **cfg.build_algo_kwargs())
     except ConfigError:

@@ -23,10 +23,17 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
-import yaml
-
+from pivot_gym.agents.config import (
+    ALGOS,
+    ConfigError,
+    TrainConfig,
+    check_algo_kwargs,
+    load_train_config,
+    load_yaml,
+    try_config,
+)
 from pivot_gym.argparsing import HelpFormatter
 from pivot_gym.configs import CONFIG_DIR
 from pivot_gym.io import write_json
@@ -37,6 +44,7 @@ GRID_KEYS = {"algo", "seed", "mu_tors_range", "control_period", "hyperparams"}
 TOP_KEYS = {"name", "out", "grid", "trial", "resources"}
 SWEEP_DIR = CONFIG_DIR / "sweeps"
 TRIAL_KEYS = {"timesteps", "eval_episodes", "eval_conditions", "eval_seed", "config_dir", "episode_seconds"}
+DEFAULT_EVAL_CONDITIONS = ("nominal", "randomized")
 THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS")
 
 
@@ -49,8 +57,37 @@ class SweepSpec:
     cpus_per_trial: float = 1.0
 
 
-def _fail(path: Path, msg: str) -> None:
-    raise ValueError(f"{path}: {msg}")
+def _fail(path: Path, msg: str) -> NoReturn:
+    raise ConfigError(f"{path}: {msg}")
+
+
+def _mapping(path: Path, where: str, value: object) -> dict[str, Any]:
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        _fail(path, f"{where} must be a mapping, got {value!r}")
+    return value
+
+
+def _values(path: Path, key: str, raw: object) -> list[Any]:
+    """A grid entry as a list of distinct values (a duplicate would train two trials into one folder)."""
+    values = list(raw) if isinstance(raw, list) else [raw]
+    if not values:
+        _fail(path, f"grid.{key} is empty")
+    seen: list[Any] = []
+    for v in values:
+        if v in seen:
+            _fail(path, f"grid.{key} lists {v!r} twice: the two trials would be one (duplicate grid point)")
+        seen.append(v)
+    return values
+
+
+def _number(path: Path, where: str, value: object, *, low: float, integer: bool = False) -> float:
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if not ok or (integer and float(value).is_integer() is False) or float(value) < low:  # type: ignore[arg-type]
+        kind = "a whole number" if integer else "a finite number"
+        _fail(path, f"{where} must be {kind} >= {low:g}, got {value!r}")
+    return float(value)  # type: ignore[arg-type]
 
 
 def resolve_sweep_file(name_or_path: str | Path) -> Path:
@@ -66,46 +103,108 @@ def resolve_sweep_file(name_or_path: str | Path) -> Path:
 
 
 def load_sweep(path: str | Path) -> SweepSpec:
-    """Read a sweep file strictly: unknown keys raise, naming the key and the file."""
+    """Read a sweep file and check it completely before anything runs: keys, types, ranges,
+    condition names, duplicate grid points, and every grid cell's training config tried on one env
+    (the trial's config file plus its hyperparameters). Errors name the file, key and value."""
+    from pivot_gym.agents.evaluate import CONDITIONS
+
     path = Path(path)
-    data = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
-    if not isinstance(data, dict):
-        _fail(path, "must be a mapping")
+    data = _mapping(path, "the file", load_yaml(path))
     for key in data:
         if key not in TOP_KEYS:
             _fail(path, f"unknown key {key!r} (allowed: {sorted(TOP_KEYS)})")
-    grid = data.get("grid") or {}
-    for key in grid:
-        if key not in GRID_KEYS:
-            _fail(path, f"unknown grid key {key!r} (allowed: {sorted(GRID_KEYS)})")
-    trial = data.get("trial") or {}
-    for key in trial:
-        if key not in TRIAL_KEYS:
-            _fail(path, f"unknown trial key {key!r} (allowed: {sorted(TRIAL_KEYS)})")
-    resources = data.get("resources") or {}
+    grid = _mapping(path, "grid", data.get("grid"))
+    trial = _mapping(path, "trial", data.get("trial"))
+    resources = _mapping(path, "resources", data.get("resources"))
+    for section, keys, allowed in (("grid", grid, GRID_KEYS), ("trial", trial, TRIAL_KEYS)):
+        for key in keys:
+            if key not in allowed:
+                _fail(path, f"unknown {section} key {key!r} (allowed: {sorted(allowed)})")
     for key in resources:
         if key != "cpus_per_trial":
             _fail(path, f"unknown resources key {key!r} (allowed: ['cpus_per_trial'])")
     norm: dict[str, list[Any]] = {}
     for key in ("algo", "seed", "mu_tors_range", "control_period"):
-        values = grid.get(key)
-        if values is None:
-            continue
-        norm[key] = list(values) if isinstance(values, list) else [values]
+        if grid.get(key) is not None:
+            norm[key] = _values(path, key, grid[key])
     if "algo" not in norm:
         _fail(path, "grid.algo is required")
     for algo in norm["algo"]:
-        if algo not in ("ppo", "sac"):
-            _fail(path, f"grid.algo: unknown algorithm {algo!r}")
+        if algo not in ALGOS:
+            _fail(path, f"grid.algo: unknown algorithm {algo!r} (choose from {list(ALGOS)})")
+    for seed in norm.get("seed", []):
+        _number(path, f"grid.seed entry {seed!r}", seed, low=0, integer=True)
     for rng in norm.get("mu_tors_range", []):
-        if not (isinstance(rng, list) and len(rng) == 2 and 0 <= float(rng[0]) <= float(rng[1])):
+        ok = isinstance(rng, list) and len(rng) == 2
+        if ok:
+            lo = _number(path, "grid.mu_tors_range low", rng[0], low=0)
+            ok = lo <= _number(path, "grid.mu_tors_range high", rng[1], low=0)
+        if not ok:
             _fail(path, f"grid.mu_tors_range: each entry must be [low, high] with 0 <= low <= high, got {rng!r}")
-    hyper = grid.get("hyperparams") or {}
+    for period in norm.get("control_period", []):
+        if _number(path, "grid.control_period", period, low=0) == 0:
+            _fail(path, "grid.control_period must be > 0 s, got 0")
+    hyper = _mapping(path, "grid.hyperparams", grid.get("hyperparams"))
     for key, values in hyper.items():
-        norm[f"hp.{key}"] = list(values) if isinstance(values, list) else [values]
+        norm[f"hp.{key}"] = _values(path, f"hyperparams.{key}", values)
+    for key in ("timesteps", "eval_episodes"):
+        if key in trial:
+            _number(path, f"trial.{key}", trial[key], low=1, integer=True)
+    if "eval_seed" in trial:
+        _number(path, "trial.eval_seed", trial["eval_seed"], low=0, integer=True)
+    if "episode_seconds" in trial and _number(path, "trial.episode_seconds", trial["episode_seconds"], low=0) == 0:
+        _fail(path, "trial.episode_seconds must be > 0")
+    conditions = trial.get("eval_conditions", list(DEFAULT_EVAL_CONDITIONS))
+    if not isinstance(conditions, list) or not conditions:
+        _fail(path, f"trial.eval_conditions must be a non-empty list, got {conditions!r}")
+    for cond in conditions:
+        if cond not in CONDITIONS:
+            _fail(path, f"trial.eval_conditions: unknown condition {cond!r} (choose from {list(CONDITIONS)})")
+    if "config_dir" in trial and not Path(str(trial["config_dir"])).is_dir():
+        _fail(path, f"trial.config_dir {trial['config_dir']!r} is not a folder")
+    cpus = _number(path, "resources.cpus_per_trial", resources.get("cpus_per_trial", 1.0), low=0)
+    if cpus == 0:
+        _fail(path, "resources.cpus_per_trial must be > 0")
     name = str(data.get("name", path.stem))
-    out = Path(data.get("out", f"results/sweeps/{name}"))
-    return SweepSpec(name, out, norm, dict(trial), float(resources.get("cpus_per_trial", 1.0)))
+    spec = SweepSpec(name, Path(data.get("out", f"results/sweeps/{name}")), norm, dict(trial), cpus)
+    _check_cells(path, spec)
+    return spec
+
+
+def _check_cells(path: Path, spec: SweepSpec) -> None:
+    """Each grid cell's training config (seeds aside) must load and construct: a wrong
+    hyperparameter fails here, not after hours of other trials."""
+    seen: set[str] = set()
+    for params in expand_grid(spec):
+        cell = json.dumps(cell_of(params), sort_keys=True, default=str)
+        if cell in seen:
+            continue
+        seen.add(cell)
+        try:
+            trial_config(params, spec.trial)
+        except ConfigError as exc:
+            _fail(path, f"grid cell {cell_of(params)}: {exc}")
+
+
+def trial_config(params: dict[str, Any], trial: dict[str, Any]) -> TrainConfig:
+    """The training config of one trial: its algorithm's config file, the grid's env settings and
+    hyperparameters, checked like any config (:func:`pivot_gym.agents.config.try_config`)."""
+    algo = params["algo"]
+    config_dir = trial.get("config_dir")
+    cfg = load_train_config(algo, Path(config_dir) / f"{algo}.yml" if config_dir else None)
+    env_kwargs = dict(cfg.env_kwargs)
+    if "mu_tors_range" in params:
+        lo, hi = (float(x) for x in params["mu_tors_range"])
+        env_kwargs["randomize"] = {**env_kwargs.get("randomize", {}), "mu_tors": (lo, hi)}
+    if "control_period" in params:
+        period = float(params["control_period"])
+        env_kwargs["control_period"] = period
+        env_kwargs["max_episode_steps"] = round(float(trial.get("episode_seconds", 6.0)) / period)
+    hyper = {k[3:]: v for k, v in params.items() if k.startswith("hp.")}
+    check_algo_kwargs(algo, hyper, "grid.hyperparams")
+    cfg = dataclasses.replace(cfg, env_kwargs=env_kwargs, algo_kwargs={**cfg.algo_kwargs, **hyper})
+    try_config(cfg)
+    return cfg
 
 
 def expand_grid(spec: SweepSpec) -> list[dict[str, Any]]:
@@ -134,27 +233,15 @@ def run_trial(params: dict[str, Any], trial: dict[str, Any], trial_dir: str, thr
 
     torch.set_num_threads(threads)
     from pivot_gym.agents.artifacts import load_trained
-    from pivot_gym.agents.config import load_train_config
     from pivot_gym.agents.evaluate import CONDITIONS, evaluate, summarize
     from pivot_gym.agents.train import train
 
     out = Path(trial_dir)
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "params.json", {"params": params, "trial": trial})
-    algo = params["algo"]
     seed = int(params.get("seed", 0))
-    config_dir = trial.get("config_dir")
-    cfg = load_train_config(algo, Path(config_dir) / f"{algo}.yml" if config_dir else None)
-    env_kwargs = dict(cfg.env_kwargs)
-    if "mu_tors_range" in params:
-        lo, hi = (float(x) for x in params["mu_tors_range"])
-        env_kwargs["randomize"] = {**env_kwargs.get("randomize", {}), "mu_tors": (lo, hi)}
-    if "control_period" in params:
-        period = float(params["control_period"])
-        env_kwargs["control_period"] = period
-        env_kwargs["max_episode_steps"] = round(float(trial.get("episode_seconds", 6.0)) / period)
-    hyper = {k[3:]: v for k, v in params.items() if k.startswith("hp.")}
-    cfg = dataclasses.replace(cfg, env_kwargs=env_kwargs, algo_kwargs={**cfg.algo_kwargs, **hyper})
+    cfg = trial_config(params, trial)
+    env_kwargs = cfg.env_kwargs
     start = time.perf_counter()
     info = train(
         cfg,
@@ -165,12 +252,13 @@ def run_trial(params: dict[str, Any], trial: dict[str, Any], trial_dir: str, thr
         checkpoint_freq=0,
         progress_bar=False,
         threads=threads,
+        overwrite=True,  # no metrics.json yet: what a killed attempt left is incomplete
     )
     agent = load_trained(out / "run")
     # Evaluation at the trial's control period; mu_tors pinned by each condition.
     eval_kwargs = {k: v for k, v in env_kwargs.items() if k in ("control_period", "max_episode_steps")}
     results = {}
-    for cond in trial.get("eval_conditions", ["nominal", "randomized"]):
+    for cond in trial.get("eval_conditions", list(DEFAULT_EVAL_CONDITIONS)):
         eps = evaluate(
             lambda info: agent,
             CONDITIONS[cond],
@@ -202,6 +290,12 @@ def run_sweep(
     done = [t for t in trials if (out / "trials" / t["trial_id"] / "metrics.json").exists()]
     todo = [t for t in trials if t not in done]
     threads = max(1, math.floor(spec.cpus_per_trial))
+    local_cpus = max_parallel or os.cpu_count() or 1
+    if todo and not address and spec.cpus_per_trial > local_cpus:
+        raise ConfigError(
+            f"resources.cpus_per_trial = {spec.cpus_per_trial:g} but the local Ray instance has {local_cpus} CPU(s) "
+            "(--max-parallel or this machine's cores): no trial could ever start"
+        )
     if todo:
         runtime_env = {"env_vars": {v: str(threads) for v in THREAD_VARS}}
         if address:
@@ -215,6 +309,12 @@ def run_sweep(
                 log_to_driver=False,
             )
         try:
+            cluster_cpus = float(ray.cluster_resources().get("CPU", 0.0))
+            if spec.cpus_per_trial > cluster_cpus:
+                raise ConfigError(
+                    f"resources.cpus_per_trial = {spec.cpus_per_trial:g} but the Ray cluster at {address} has "
+                    f"{cluster_cpus:g} CPU(s): no trial could ever start"
+                )
             task = ray.remote(num_cpus=spec.cpus_per_trial, max_retries=0)(run_trial)
             refs = [task.remote(t, spec.trial, str((out / "trials" / t["trial_id"]).resolve()), threads) for t in todo]
             pending = list(refs)
@@ -265,10 +365,15 @@ def main(argv: list[str] | None = None) -> int:
         config_file = resolve_sweep_file(args.config)
     except FileNotFoundError as exc:
         parser.error(str(exc))  # exits 2
-    spec = load_sweep(config_file)
+    try:
+        spec = load_sweep(config_file)
+    except ConfigError as exc:
+        parser.error(str(exc))  # exits 2, before anything runs
     out = Path(args.out or spec.out)
     try:
         res = run_sweep(spec, args.address, args.out, args.max_parallel)
+    except ConfigError as exc:
+        parser.error(str(exc))
     except KeyboardInterrupt:
         done = len(list(out.glob("trials/*/metrics.json")))
         print(
