@@ -130,9 +130,11 @@ class ControllerAgent:
             if cur.shape != (n, k):
                 raise ValueError(f"state must have shape ({n}, {k}) {self.state_fields}, got {cur.shape}")
             if episode_start is not None:
-                reset = np.asarray(episode_start, dtype=bool).reshape(-1)
+                reset = np.asarray(episode_start, dtype=bool)
                 if reset.shape != (n,):
-                    raise ValueError(f"episode_start must have shape ({n},), got {np.shape(episode_start)}")
+                    reset = reset.reshape(-1)
+                    if reset.shape != (n,):
+                        raise ValueError(f"episode_start must have shape ({n},), got {np.shape(episode_start)}")
                 if reset.any():  # initialize every row (known params may be per row), keep the reset ones
                     cur = np.where(reset[:, None], controller.initial_state(theta), cur)
         if self.reference == "tracking":

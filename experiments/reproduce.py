@@ -1,5 +1,6 @@
-"""``pivot-gym reproduce``: the thesis's chapter 3 (open-loop plants) and chapter 5
-(closed-loop controllers) in one command."""
+"""``pivot-gym reproduce``: the thesis's chapter 3 (open-loop plants) and chapter 5 (closed-loop
+controllers), and on request the chapter-5 parameter studies, in one command. Every run goes
+through the one closed-loop runner; every table, CSV and figure through one pipeline."""
 
 from __future__ import annotations
 
@@ -7,27 +8,50 @@ import argparse
 import time
 from pathlib import Path
 
-from pivot_gym.experiments.chapter3 import run_chapter3
-from pivot_gym.experiments.chapter5 import run_chapter5
-
+from pivot_gym.argparsing import HelpFormatter
 from pivot_gym.io import write_text
+
+__all__ = ["CHAPTERS", "main"]
+
+CHAPTERS = (3, 5)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="pivot-gym reproduce", description=__doc__)
+    parser = argparse.ArgumentParser(prog="pivot-gym reproduce", description=__doc__, formatter_class=HelpFormatter)
     parser.add_argument("--out", type=Path, default=Path("results/reproduce"), help="output folder")
-    parser.add_argument("--chapters", type=int, nargs="+", default=[3, 5], choices=[3, 5])
+    parser.add_argument(
+        "--chapters", type=int, nargs="+", default=list(CHAPTERS), choices=CHAPTERS, help="chapters to run"
+    )
     parser.add_argument("--no-plots", action="store_true", help="tables only (no matplotlib needed)")
-    parser.add_argument("--fast", action="store_true", help="chapter 5 at a coarser plant step (quick look)")
+    parser.add_argument(
+        "--fast", action="store_true", help="chapter 5 at a 5e-4 s design step instead of 1e-4 s (a quick look)"
+    )
+    parser.add_argument(
+        "--studies",
+        action="store_true",
+        help="also the chapter-5 parameter studies: the alpha_b sweep and the step-size convergence (minutes)",
+    )
     args = parser.parse_args(argv)
+    # Imported here so that --help needs none of the chapters' dependencies.
+    from pivot_gym.experiments.chapter3 import chapter3_report
+    from pivot_gym.experiments.chapter5 import chapter5_report
+    from pivot_gym.experiments.pipeline import publish
+    from pivot_gym.experiments.studies import studies_report
+
     start = time.perf_counter()
-    parts = []
+    jobs = []
     if 3 in args.chapters:
-        parts.append(run_chapter3(args.out, plots=not args.no_plots)["markdown"])
+        jobs.append(chapter3_report)
     if 5 in args.chapters:
-        parts.append(run_chapter5(args.out, fast=args.fast, plots=not args.no_plots)["markdown"])
-    report = "\n".join(parts)
-    write_text(args.out / "REPORT.md", report)
-    print(report)
+        jobs.append(lambda: chapter5_report(fast=args.fast))
+    if args.studies:
+        jobs.append(studies_report)
+    reports = []
+    for job in jobs:  # each written as soon as it is done
+        reports.append(job())
+        publish(reports[-1], args.out, plots=not args.no_plots)
+    text = "\n".join(r.markdown for r in reports)
+    write_text(args.out / "REPORT.md", text)
+    print(text)
     print(f"wrote {args.out}/ in {time.perf_counter() - start:.1f} s")
     return 0

@@ -10,14 +10,21 @@ of 5 ms so that every step size we test (5 ms ... 0.05 ms) samples the same sign
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from pivot_gym.params import THESIS_TABLE_3_1, PlantParams
-from pivot_gym.plant import MODELS, advance, as_param_matrix
+from pivot_gym.baselines.agents import ControllerAgent, constant_agent
+from pivot_gym.baselines.constant import ConstantForceParams
+from pivot_gym.metrics import episode_metrics
+from pivot_gym.params import PARAM_VECTOR_FIELDS, THESIS_TABLE_3_1, PlantParams
+from pivot_gym.plant import MODELS
+from pivot_gym.runner import Trajectory, no_termination, plant_rate, run
+from pivot_gym.units import DEG
 
-__all__ = ["SCENARIOS", "Piecewise", "Scenario", "Trajectory", "simulate"]
+__all__ = ["SCENARIOS", "SUMMARY_METRICS", "Piecewise", "Scenario", "ScenarioRun", "run_scenarios"]
 
 
 @dataclass(frozen=True)
@@ -33,9 +40,11 @@ class Piecewise:
         if any(b1 <= b0 for b0, b1 in zip(self.breaks[:-1], self.breaks[1:], strict=True)):
             raise ValueError(f"breaks must be strictly increasing, got {self.breaks}")
 
-    def __call__(self, t: float) -> float:
-        k = int(np.searchsorted(self.breaks, t + 1e-12, side="right")) - 1
-        return 0.0 if k < 0 else self.values[k]
+    def __call__(self, t: float | np.ndarray) -> float | np.ndarray:
+        """The value at time(s) t (s); a scalar for a scalar t, an array for an array."""
+        k = np.searchsorted(self.breaks, np.asarray(t, dtype=float) + 1e-12, side="right") - 1
+        values = np.where(k < 0, 0.0, np.asarray(self.values, dtype=float)[np.maximum(k, 0)])
+        return float(values) if values.ndim == 0 else values
 
 
 ZERO = Piecewise()
@@ -56,85 +65,103 @@ class Scenario:
     figures: str = ""
 
 
-@dataclass
-class Trajectory:
-    """Sampled run: arrays of length n+1 (t = 0 included); friction/loads of the step ending at t."""
+@dataclass(frozen=True)
+class ScenarioRun:
+    """One scenario on one plant: its single-episode runner Trajectory and what chapter 3 reads."""
 
     scenario: Scenario
     model: str
     dt: float
-    t: np.ndarray
-    state: np.ndarray  # (n+1, 4): theta, y, omega, v_y
-    friction: np.ndarray  # (n+1, 2): total friction force (N) and torque (N*m), both fingers
-    external: np.ndarray  # (n+1, 2): f_ext (N), tau_ext (N*m) applied during the step
-    extra: dict = field(default_factory=dict)
+    traj: Trajectory
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.traj.t
 
     @property
     def theta(self) -> np.ndarray:
-        return self.state[:, 0]
+        return self.traj.theta[:, 0]
 
     @property
     def y(self) -> np.ndarray:
-        return self.state[:, 1]
+        return self.traj.y[:, 0]
+
+    @property
+    def omega(self) -> np.ndarray:
+        return self.traj.omega[:, 0]
+
+    @property
+    def external(self) -> np.ndarray:
+        """(n, 2) external [force N, torque N m] applied during each step."""
+        return self.traj.external[:, 0]
 
     def load(self) -> tuple[np.ndarray, np.ndarray]:
-        """(f_sum, tau_sum) = gravity + external, evaluated at the start of each step."""
+        """(f_sum, tau_sum) of each step: gravity at the step's start + the external load (n,)."""
         o = self.scenario.params.obj
-        theta_prev = np.concatenate([self.state[:1, 0], self.state[:-1, 0]])
         f_sum = -o.mass * o.gravity + self.external[:, 0]
-        tau_sum = -o.mass * o.gravity * o.l_center * np.cos(theta_prev) + self.external[:, 1]
+        tau_sum = -o.mass * o.gravity * o.l_center * np.cos(self.theta[:-1]) + self.external[:, 1]
         return f_sum, tau_sum
-
-    def time_to_rest(self) -> float:
-        """First time after which the object never moves again (0 if it never moved)."""
-        moving = np.flatnonzero(np.any(self.state[:, 2:] != 0.0, axis=1))
-        if moving.size == 0:
-            return 0.0
-        last = moving[-1]
-        return math.inf if last == len(self.t) - 1 else float(self.t[last + 1])
 
     def summary(self) -> dict[str, float | str]:
         return {
             "scenario": self.scenario.name,
             "plant": self.model,
             "dt_s": self.dt,
-            "final_angle_deg": math.degrees(self.theta[-1]),
-            "y_total_mm": 1e3 * (self.y[-1] - self.y[0]),
-            "time_to_rest_s": self.time_to_rest(),
+            **episode_metrics(self.traj, SUMMARY_METRICS),
         }
 
 
-def simulate(scenario: Scenario, model: str = "combined", dt: float = 1e-4) -> Trajectory:
-    """Run ``scenario`` on ``model`` with plant step ``dt`` (external inputs sampled per step)."""
+# What a section-3.2 run is summarized by (definitions in pivot_gym.metrics).
+SUMMARY_METRICS = ("final_angle_deg", "final_y_mm", "time_to_rest_s")
+
+
+def _steps(duration: float, dt: float) -> int:
+    n = round(duration / dt)
+    if n < 1 or not math.isclose(n * dt, duration, rel_tol=1e-9):
+        raise ValueError(f"duration {duration} s is not a whole number of dt = {dt} s steps")
+    return n
+
+
+def run_scenarios(scenarios: Sequence[Scenario], model: str = "combined", dt: float = 1e-4) -> list[ScenarioRun]:
+    """Run ``scenarios`` side by side on ``model`` at plant step ``dt`` through the closed-loop
+    runner: each is a constant-force agent (forces in N, exact in float32) plus its external load,
+    sampled at the start of every step. They run for the longest duration; each is cut to its own
+    (open loop: the extra steps change nothing before them)."""
     if model not in MODELS:
         raise ValueError(f"unknown plant model {model!r}; choose one of {MODELS}")
-    n = round(scenario.duration / dt)
-    if n < 1 or not math.isclose(n * dt, scenario.duration, rel_tol=1e-9):
-        raise ValueError(f"duration {scenario.duration} s is not a whole number of dt = {dt} s steps")
-    code = MODELS.index(model)
-    pmat = as_param_matrix(scenario.params, 1)
-    fn = np.array([scenario.normal_force])
-    states = np.zeros((n + 1, 4))
-    states[0, 0] = scenario.theta_0
-    friction = np.zeros((n + 1, 2))
-    external = np.zeros((n + 1, 2))
-    ext = np.zeros((1, 2))
-    cur = states[0:1].copy()
-    out = np.empty((1, 4))
-    fric = np.empty((1, 2))
-    for k in range(n):
-        t = k * dt
-        ext[0, 0] = scenario.external_force(t)
-        ext[0, 1] = scenario.external_torque(t)
-        advance(code, pmat, cur, fn, dt, 1, ext, out, fric)
-        cur[:] = out
-        states[k + 1] = out[0]
-        friction[k + 1] = fric[0]
-        external[k + 1] = ext[0]
-    return Trajectory(scenario, model, dt, np.arange(n + 1) * dt, states, friction, external)
+    lengths = [_steps(s.duration, dt) for s in scenarios]
+    horizon = max(lengths)
+    t = np.arange(horizon) * dt  # start of each step
+    load = np.stack(
+        [np.stack([s.external_force(t), s.external_torque(t)], axis=1) for s in scenarios], axis=1
+    )  # (horizon, N, 2)
+    # The goal only matters to the task's reward, which the scenarios do not use; it must lie below the start.
+    options = [
+        {
+            **dict(zip(PARAM_VECTOR_FIELDS, s.params.as_vector().tolist(), strict=True)),
+            "theta_0": s.theta_0,
+            "theta_goal": 0.0,
+        }
+        for s in scenarios
+    ]
+    forces = np.array([s.normal_force for s in scenarios])
+    env_kwargs = {
+        "model": model,
+        **plant_rate(dt),
+        **no_termination(horizon),
+        "normalized_action": False,
+        "tracking": False,  # no reference needed (and no reference table to tabulate)
+    }
+
+    def make_agent(info: Mapping[str, Any]) -> ControllerAgent:
+        return constant_agent(info, params=ConstantForceParams(forces))
+
+    tr = run(make_agent, [0] * len(scenarios), options, env_kwargs=env_kwargs, external_load=load)
+    return [
+        ScenarioRun(s, model, dt, tr.episode(i, n)) for i, (s, n) in enumerate(zip(scenarios, lengths, strict=True))
+    ]
 
 
-DEG = math.pi / 180
 _MG = THESIS_TABLE_3_1.obj.weight  # 0.4758 N
 
 SCENARIOS: dict[str, Scenario] = {

@@ -310,7 +310,8 @@ def _loop(
         actions, agent_state = agent.predict(
             seen, state=agent_state, episode_start=episode_start, deterministic=deterministic
         )
-        episode_start[:] = False
+        if k == 0:
+            episode_start = np.zeros(n, dtype=bool)
         if isinstance(agent_state, np.ndarray) and agent_state.ndim == 2 and agent_state.shape[0] == n:
             if memory is None:
                 memory = np.full((horizon + 1, n, agent_state.shape[1]), nan)

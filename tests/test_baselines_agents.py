@@ -6,12 +6,12 @@ import math
 
 import numpy as np
 import pytest
+
 from pivot_gym.baselines.agents import AGENT_NAMES, ControllerAgent, make_agent, oracle_agent
 from pivot_gym.baselines.known import KnownPlant
-from pivot_gym.experiments.simulate import simulate
-
 from pivot_gym.params import THESIS_TABLE_3_1
 from pivot_gym.reference import Reference
+from pivot_gym.runner import run
 from pivot_gym.spaces import OBS_INDEX, action_to_force
 
 INFO = {
@@ -138,13 +138,16 @@ def test_unknown_agent_name():
         make_agent("pid", INFO)
 
 
-def test_agent_loop_equals_closed_loop_simulation():
-    # The agent driven by hand-built observations reproduces simulate() at the env rate.
+def test_agent_loop_equals_closed_loop_run():
+    # The agent driven by hand-built observations (true state, exact reference, float64) reproduces
+    # the forces of the runner's closed loop at the env rate (which fed it float32 observations).
     ref = Reference(math.radians(27), 0.0)
     a = agent("adaptive", control_period=0.01)
-    tr = simulate(a.controller, THESIS_TABLE_3_1, ref, 1.0, control_dt=0.01, substeps=5)
+    episode = {"mu_tors": THESIS_TABLE_3_1.contact.mu_tors, "theta_0": math.radians(27), "theta_goal": 0.0}
+    tr = run(lambda info: a, [0], [episode], env_kwargs={"max_episode_steps": 100})
+    assert tr.length[0] == 100
     state = None
-    for k in range(tr.t.size - 1):
+    for k in range(tr.force.shape[0]):
         r = ref(tr.t[k])
         o = obs_at(tr.theta[k, 0], t=tr.t[k], theta_ref=r.theta)
         o[OBS_INDEX["omega"]], o[OBS_INDEX["omega_ref"]], o[OBS_INDEX["alpha_ref"]] = (
@@ -154,6 +157,8 @@ def test_agent_loop_equals_closed_loop_simulation():
         )
         act, state = a.predict(o, state, np.array([k == 0]))
         assert action_to_force(act, 50.0, True)[0] == pytest.approx(tr.force[k, 0], rel=1e-5)
+        if k > 0:  # the recorded memory is the controller state after each update
+            np.testing.assert_allclose(state[0], tr.memory[k + 1, 0], rtol=1e-5)
 
 
 def test_controller_agent_rejects_bad_reference_mode():

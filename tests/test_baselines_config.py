@@ -5,6 +5,7 @@ from __future__ import annotations
 import textwrap
 
 import pytest
+
 from pivot_gym.baselines.adaptive import AdaptiveParams
 from pivot_gym.baselines.config import CONFIG_DIR, ConfigError, from_mapping, load_config
 from pivot_gym.baselines.model_free import ModelFreeParams

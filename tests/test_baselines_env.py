@@ -10,12 +10,13 @@ import numpy as np
 import pytest
 
 pytest.importorskip("stable_baselines3")
-from pivot_gym.baselines.agents import AGENT_NAMES, make_agent
-from pivot_gym.experiments.chapter5 import RATES, SECTIONS, run_section
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 import pivot_gym  # noqa: F401  (registers PivotEnv-v0)
+from pivot_gym.baselines.agents import AGENT_NAMES, make_agent
+from pivot_gym.experiments.closed_loop import run_section
+from pivot_gym.experiments.sections import RATES, SECTIONS
 
 # The thesis scenario with the plant's mu_tors fixed, so the oracle's coefficient stays true.
 THESIS_ENV = {"randomize": {"mu_tors": 0.643e-3, "theta_0": math.radians(27), "theta_goal": 0.0}}
@@ -106,7 +107,7 @@ def test_evaluate_policy_on_native_vector_env(name):
 
 def test_adaptive_agent_in_env_matches_closed_loop_simulation():
     # PivotEnv with the 5.3.1 setting (plant 0.643e-3, controller estimate 0.85e-3) reproduces
-    # the env-rate simulation of pivot_gym.experiments.chapter5 step for step (float32 observations aside).
+    # the chapter-5 env-rate run (the closed-loop runner on PivotVectorEnv, forces in N) step for step.
     env = gym.make("PivotEnv-v0", **THESIS_ENV)
     obs, info = env.reset(seed=0)
     sec = next(s for s in SECTIONS if s.key == "5.3.1")
