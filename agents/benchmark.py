@@ -243,12 +243,21 @@ def _plot(episodes: dict, agents: list[str], conditions: list[str], out: Path) -
     save(fig, "metrics_vs_mu_tors.png")
 
 
+DESCRIPTION = """\
+Every agent on the same seeded episodes under several mu_tors conditions: a Markdown table (printed
+and saved as benchmark.md), benchmark.csv, benchmark.json, episodes.csv and PNG plots in --out.
+
+Agents: the shipped PPO and SAC policies (or --policy NAME=RUN_DIR for your own) and the scripted
+baselines: adaptive (thesis section 4.1), model-free (4.2), model-free without reference (4.18),
+constant force, and the privileged adaptive-oracle (handed the true mu_tors)."""
+
+
 class _Formatter(HelpFormatter, argparse.RawDescriptionHelpFormatter):
-    """Defaults in the option help, the module docstring as written."""
+    """Defaults in the option help, the description as written."""
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="pivot-gym benchmark", description=__doc__, formatter_class=_Formatter)
+    parser = argparse.ArgumentParser(prog="pivot-gym benchmark", description=DESCRIPTION, formatter_class=_Formatter)
     parser.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="episodes per condition")
     parser.add_argument("--seed", type=int, default=0, help="seed of the episodes (the same for every agent)")
     parser.add_argument("--out", type=Path, default=Path("results/benchmark"), help="output folder")

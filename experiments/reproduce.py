@@ -17,7 +17,12 @@ CHAPTERS = (3, 5)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="pivot-gym reproduce", description=__doc__, formatter_class=HelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="pivot-gym reproduce",
+        description="The thesis's chapter 3 (open-loop plants) and chapter 5 (closed-loop controllers), and with "
+        "--studies the chapter-5 parameter studies: tables (Markdown, CSV), JSON and figures in --out.",
+        formatter_class=HelpFormatter,
+    )
     parser.add_argument("--out", type=Path, default=Path("results/reproduce"), help="output folder")
     parser.add_argument(
         "--chapters", type=int, nargs="+", default=list(CHAPTERS), choices=CHAPTERS, help="chapters to run"
