@@ -23,7 +23,7 @@ from pivot_gym.agents.config import ALGOS
 from pivot_gym.agents.evaluate import CONDITIONS, Episode, evaluate, summarize
 from pivot_gym.argparsing import HelpFormatter
 from pivot_gym.baselines.agents import AGENT_NAMES
-from pivot_gym.io import atomic_write, markdown_table, write_csv, write_json, write_text
+from pivot_gym.io import atomic_write, markdown_table, replaced_folder, write_csv, write_json, write_text
 from pivot_gym.metrics import METRICS
 from pivot_gym.runner import AgentFactory
 from pivot_gym.units import DEG
@@ -35,6 +35,18 @@ PRETRAINED_DIR = Path(str(resources.files("pivot_gym.agents"))) / "pretrained"
 # The learned agents (one shipped policy per algorithm) first, then the scripted baselines.
 DEFAULT_AGENTS = (*ALGOS, *AGENT_NAMES)
 DEFAULT_EPISODES = 50  # per condition
+# Everything the benchmark writes into its folder (and so may replace).
+RESULT_FILES = frozenset(
+    {
+        "benchmark.md",
+        "benchmark.csv",
+        "benchmark.json",
+        "episodes.csv",
+        "trajectories_nominal.png",
+        "trajectories_hard.png",
+        "metrics_vs_mu_tors.png",
+    }
+)
 # Table columns, in order (labels and definitions in pivot_gym.metrics).
 TABLE_METRICS = (
     "success",
@@ -49,8 +61,10 @@ TABLE_METRICS = (
 
 
 def shipped_policies() -> dict[str, Path]:
-    """The learned policies that ship in agents/pretrained/ (those present)."""
-    return {a: PRETRAINED_DIR / a for a in ALGOS if (PRETRAINED_DIR / a / "model.zip").exists()}
+    """The learned policies that ship in agents/pretrained/ (those present), in the safe form."""
+    from pivot_gym.agents.artifacts import MANIFEST_FILE
+
+    return {a: PRETRAINED_DIR / a for a in ALGOS if (PRETRAINED_DIR / a / MANIFEST_FILE).exists()}
 
 
 def _baseline_factory(name: str) -> AgentFactory:
@@ -65,21 +79,25 @@ def _baseline_factory(name: str) -> AgentFactory:
     return factory
 
 
-def _trained_factory(run_dir: Path) -> AgentFactory:
+def _trained_factory(run_dir: Path, trust: bool) -> AgentFactory:
     from pivot_gym.agents.artifacts import load_trained
 
-    agent = load_trained(run_dir)
+    agent = load_trained(run_dir, trust=trust)
     return lambda info: agent
 
 
-def agent_factories(names: Sequence[str], policies: Mapping[str, Path]) -> dict[str, AgentFactory]:
-    """name -> factory(reset_info) -> agent. Learned agents come from ``policies[name]``."""
+def agent_factories(names: Sequence[str], policies: Mapping[str, Path], trust: bool = False) -> dict[str, AgentFactory]:
+    """name -> factory(reset_info) -> agent. Learned agents come from ``policies[name]`` (a run
+    folder or one of its checkpoints), loaded when this is called, so a bad policy fails early."""
+    clash = sorted(set(policies) & set(AGENT_NAMES))
+    if clash:
+        raise ValueError(f"policy name(s) {clash} are built-in agents; give your policy another name")
     out = {}
     for name in names:
         if name in AGENT_NAMES:
             out[name] = _baseline_factory(name)
         elif name in policies:
-            out[name] = _trained_factory(Path(policies[name]))
+            out[name] = _trained_factory(Path(policies[name]), trust)
         else:
             raise ValueError(f"unknown agent {name!r}: not a baseline {AGENT_NAMES} and no policy given for it")
     return out
@@ -102,8 +120,13 @@ def run_benchmark(
     policies: Mapping[str, Path] | None = None,
     plots: bool = True,
     env_kwargs: Mapping[str, Any] | None = None,
+    trust: bool = False,
 ) -> dict[str, Any]:
-    """Evaluate ``agents`` x ``conditions``; write benchmark.{md,csv,json}, episodes.csv, PNGs."""
+    """Evaluate ``agents`` x ``conditions``; write benchmark.{md,csv,json}, episodes.csv, PNGs.
+
+    The files are written into a fresh folder beside ``out_dir`` that then replaces it, so
+    ``out_dir`` always holds one complete result set (never tables of one run and plots of another).
+    """
     unknown = [c for c in conditions if c not in CONDITIONS]
     if unknown:
         raise ValueError(f"unknown condition(s) {unknown}; choose from {list(CONDITIONS)}")
@@ -111,7 +134,15 @@ def run_benchmark(
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
     if policies is None:
         policies = shipped_policies()
-    factories = agent_factories(agents, policies)
+    foreign = (
+        sorted(p.name for p in Path(out_dir).glob("*") if p.name not in RESULT_FILES) if Path(out_dir).is_dir() else []
+    )
+    if foreign:
+        raise FileExistsError(
+            f"{out_dir} holds files the benchmark did not write ({', '.join(foreign)}); it replaces the folder "
+            "whole, so choose another --out"
+        )
+    factories = agent_factories(agents, policies, trust)
     start = time.perf_counter()
     episodes: dict[tuple[str, str], list[Episode]] = {}
     rows, episode_rows = [], []
@@ -154,7 +185,24 @@ def run_benchmark(
         + markdown_table(table_rows, ["condition", "agent", *[METRICS[key].label for key in TABLE_METRICS]])
         + "\n"
     )
-    out_dir = Path(out_dir)
+    with replaced_folder(Path(out_dir)) as fresh:
+        _write_results(fresh, markdown, rows, episode_rows, n_episodes, seed, conditions, factories, policies)
+        if plots:
+            _plot(episodes, list(factories), list(conditions), fresh)
+    return {"rows": rows, "markdown": markdown, "episodes": episodes, "elapsed_s": elapsed}
+
+
+def _write_results(
+    out_dir: Path,
+    markdown: str,
+    rows: list[dict[str, Any]],
+    episode_rows: list[dict[str, Any]],
+    n_episodes: int,
+    seed: int,
+    conditions: Sequence[str],
+    factories: Mapping[str, AgentFactory],
+    policies: Mapping[str, Path],
+) -> None:
     write_text(out_dir / "benchmark.md", markdown)
     write_csv(out_dir / "benchmark.csv", rows)
     write_csv(out_dir / "episodes.csv", episode_rows)
@@ -165,13 +213,11 @@ def run_benchmark(
             "seed": seed,
             "conditions": {c: CONDITIONS[c].description for c in conditions},
             "agents": list(factories),
-            "policies": {k: str(v) for k, v in policies.items()},
+            # Only the policies that were benchmarked, each under the name its rows carry.
+            "policies": {k: str(v) for k, v in policies.items() if k in factories},
             "summary": rows,
         },
     )
-    if plots:
-        _plot(episodes, list(factories), list(conditions), out_dir)
-    return {"rows": rows, "markdown": markdown, "episodes": episodes, "elapsed_s": elapsed}
 
 
 def _plot(episodes: dict, agents: list[str], conditions: list[str], out: Path) -> None:
@@ -278,6 +324,12 @@ def main(argv: list[str] | None = None) -> int:
         metavar="NAME=RUN_DIR",
         help="a trained run to include (repeatable); e.g. --policy myppo=runs/ppo_seed0",
     )
+    parser.add_argument(
+        "--trust",
+        action="store_true",
+        help="also load SB3's pickled model.zip/vecnormalize.pkl (e.g. an rl-zoo3 run): unpickling runs code from "
+        "the files, so only for files whose source you trust; the safe form (policy.pt + manifest.json) never needs it",
+    )
     parser.add_argument("--no-plots", action="store_true", help="tables only (no matplotlib needed)")
     args = parser.parse_args(argv)
     if args.episodes < 1:
@@ -288,6 +340,10 @@ def main(argv: list[str] | None = None) -> int:
         name, sep, path = spec.partition("=")
         if not sep or not name or not path:
             parser.error(f"--policy expects NAME=RUN_DIR, got {spec!r}")
+        if name in AGENT_NAMES:
+            parser.error(f"--policy {spec!r}: {name!r} is a built-in agent; give your policy another name")
+        if name in given:
+            parser.error(f"--policy: the name {name!r} is given twice")
         given[name] = Path(path)
     # Every name must be known before anything runs or is written.
     known = [*DEFAULT_AGENTS, *(n for n in given if n not in DEFAULT_AGENTS)]
@@ -302,7 +358,16 @@ def main(argv: list[str] | None = None) -> int:
     if missing:
         print(f"note: no policy found for {missing} (looked in {PRETRAINED_DIR}); skipping them")
         agents = [a for a in agents if a not in missing]
-    res = run_benchmark(agents, args.conditions, args.episodes, args.seed, args.out, policies, not args.no_plots)
+    from pivot_gym.agents.artifacts import PolicyFileError
+
+    try:
+        res = run_benchmark(
+            agents, args.conditions, args.episodes, args.seed, args.out, policies, not args.no_plots, trust=args.trust
+        )
+    except (PolicyFileError, FileNotFoundError) as exc:
+        parser.error(f"--policy: {exc}")  # policies load before any episode runs or any file is written
+    except FileExistsError as exc:
+        parser.error(f"--out: {exc}")
     print(res["markdown"])
     print(
         f"wrote {args.out}/ (benchmark.md, .csv, .json, episodes.csv{', plots' if not args.no_plots else ''}) "

@@ -7,18 +7,28 @@ A reader never sees a half-written result, and an interrupted run leaves the pre
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
 import math
 import os
+import shutil
 import tempfile
 import threading
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_write", "format_value", "markdown_table", "write_csv", "write_json", "write_text"]
+__all__ = [
+    "atomic_write",
+    "format_value",
+    "markdown_table",
+    "replaced_folder",
+    "write_csv",
+    "write_json",
+    "write_text",
+]
 
 _UMASK_LOCK = threading.Lock()
 
@@ -46,6 +56,34 @@ def atomic_write(path: str | os.PathLike, writer: Callable[[str], None]) -> Path
             os.unlink(tmp)
         raise
     return target
+
+
+@contextlib.contextmanager
+def replaced_folder(path: str | os.PathLike) -> Iterator[Path]:
+    """Write a set of files into a fresh folder that then replaces ``path`` whole.
+
+    Yields the fresh folder (beside ``path``, so the renames stay on one file system). On success
+    the old folder is moved aside, the fresh one renamed to ``path`` and the old one deleted; on
+    any error the fresh folder is deleted and ``path`` is left as it was. A reader of ``path``
+    sees either the old set or the new one, never a mix.
+    """
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fresh = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".new", dir=target.parent))
+    os.chmod(fresh, 0o777 & ~_umask())
+    try:
+        yield fresh
+    except BaseException:
+        shutil.rmtree(fresh, ignore_errors=True)
+        raise
+    old = None
+    if target.exists():
+        old = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".old", dir=target.parent))
+        os.rmdir(old)
+        os.replace(target, old)
+    os.replace(fresh, target)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
 
 
 def write_text(path: str | os.PathLike, text: str) -> Path:

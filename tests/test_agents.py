@@ -65,12 +65,17 @@ def test_smoke_training_writes_model_stats_logs_and_info(trained_runs, algo):
         "model.zip",
         "vecnormalize.pkl",
         "train_info.json",
-        "checkpoints/model.zip",
+        "manifest.json",
+        "policy.pt",
+        "normalization.json",
         "best_model.zip",
         "best_vecnormalize.pkl",
+        "best_manifest.json",
         "eval/evaluations.npz",
     ):
         assert (run / name).exists(), name
+    checkpoints = sorted((run / "checkpoints").glob("step_*"))
+    assert checkpoints and all((c / "manifest.json").exists() and (c / "model.zip").exists() for c in checkpoints)
     assert any((run / "tb").rglob("events.out.tfevents.*"))
     saved = json.loads((run / "train_info.json").read_text())
     assert saved["algo"] == algo and saved["seed"] == 3 and saved["wall_time_s"] > 0
@@ -81,16 +86,19 @@ def test_smoke_training_writes_model_stats_logs_and_info(trained_runs, algo):
 def test_save_load_round_trip_applies_the_saved_normalization(trained_runs, algo):
     import pickle
 
+    from pivot_gym.agents.config import algo_class
+
     run, _ = trained_runs[algo]
-    agent = load_trained(run)
+    agent = load_trained(run)  # the safe form
     with open(run / "vecnormalize.pkl", "rb") as fh:
         vn = pickle.load(fh)
-    np.testing.assert_array_equal(agent.obs_rms.mean, vn.obs_rms.mean)
-    np.testing.assert_array_equal(agent.obs_rms.var, vn.obs_rms.var)
+    np.testing.assert_array_equal(agent.obs_mean, vn.obs_rms.mean)
+    np.testing.assert_array_equal(agent.obs_var, vn.obs_rms.var)
     assert np.any(vn.obs_rms.var != 1.0), "statistics were updated during training"
     obs = np.random.default_rng(0).normal(size=(4, 10)).astype(np.float32)
     action, _ = agent.predict(obs, deterministic=True)
-    expected, _ = agent.model.predict(vn.normalize_obs(obs), deterministic=True)
+    sb3_model = algo_class(algo).load(run / "model.zip", device="cpu")
+    expected, _ = sb3_model.predict(vn.normalize_obs(obs), deterministic=True)
     np.testing.assert_allclose(action, expected, rtol=1e-6)
     # A reloaded agent predicts the same as the first one.
     again, _ = load_trained(run).predict(obs, deterministic=True)
