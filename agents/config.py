@@ -186,8 +186,8 @@ def _check_range(where: str, key: str, value: object) -> None:
         raise ConfigError(f"{where}: must be >= {0 if key == 'learning_starts' else 1}, got {value!r}")
     if key in _UNIT_INTERVAL and isinstance(value, (int, float)) and not 0 <= value <= 1:
         raise ConfigError(f"{where}: must lie in [0, 1], got {value!r}")
-    numeric = isinstance(value, (int, float)) and not isinstance(value, bool)
-    if key in _NONNEGATIVE and numeric and (not math.isfinite(value) or value < 0):  # type: ignore[arg-type]
+    number = float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else None
+    if key in _NONNEGATIVE and number is not None and (not math.isfinite(number) or number < 0):
         raise ConfigError(f"{where}: must be a finite number >= 0, got {value!r}")
 
 
@@ -257,9 +257,10 @@ def _normalize_kwargs(where: str, normalize: object, gamma: object) -> dict[str,
 def _annotations(cls: type) -> dict[str, Any]:
     """Constructor annotations; a forward reference that does not resolve (a type-checking-only
     import in SB3) stays Any, which the trial construction in :func:`try_config` then covers."""
-    module = sys.modules[cls.__init__.__module__]
+    init = vars(cls).get("__init__") or next(vars(c)["__init__"] for c in cls.__mro__ if "__init__" in vars(c))
+    module = sys.modules[init.__module__]
     out: dict[str, Any] = {}
-    for name, param in inspect.signature(cls.__init__).parameters.items():
+    for name, param in inspect.signature(init).parameters.items():
         ann = param.annotation
         if isinstance(ann, str):
             try:
