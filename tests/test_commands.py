@@ -47,13 +47,13 @@ def test_benchmark_accepts_a_policy_name_as_an_agent(tmp_path, monkeypatch):
     # A NAME given with --policy is a valid --agents choice (the evaluation itself is stubbed out).
     seen = {}
 
-    def fake_run(agents, conditions, n_episodes, seed, out, policies, plots):
-        seen.update(agents=agents, policy=policies["mine"])
+    def fake_run(agents, conditions, n_episodes, seed, out, policies, plots, trust=False):
+        seen.update(agents=agents, policy=policies["mine"], trust=trust)
         return {"markdown": "", "elapsed_s": 0.0}
 
     monkeypatch.setattr(benchmark, "run_benchmark", fake_run)
     assert benchmark.main(["--agents", "mine", "constant", "--policy", f"mine={tmp_path}", "--no-plots"]) == 0
-    assert seen == {"agents": ["mine", "constant"], "policy": tmp_path}
+    assert seen == {"agents": ["mine", "constant"], "policy": tmp_path, "trust": False}
 
 
 def test_reproduce_help_shows_studies_and_defaults(capsys):
