@@ -146,12 +146,14 @@ def run_benchmark(
     start = time.perf_counter()
     episodes: dict[tuple[str, str], list[Episode]] = {}
     rows, episode_rows = [], []
+    summaries: list[tuple[str, str, dict[str, float]]] = []  # (condition, agent, summary), as rows
     for cond in conditions:
         for name, factory in factories.items():
             eps = evaluate(factory, CONDITIONS[cond], n_episodes, seed=seed, env_kwargs=env_kwargs)
             episodes[(name, cond)] = eps
             summary = summarize(eps)
             rows.append({"agent": name, "condition": cond, **summary})
+            summaries.append((cond, name, summary))
             for e in eps:
                 episode_rows.append(
                     {
@@ -168,11 +170,11 @@ def run_benchmark(
     elapsed = time.perf_counter() - start
     table_rows = [
         {
-            "condition": r["condition"],
-            "agent": r["agent"],
-            **{METRICS[key].label: _cell(r, key) for key in TABLE_METRICS},
+            "condition": cond,
+            "agent": name,
+            **{METRICS[key].label: _cell(summary, key) for key in TABLE_METRICS},
         }
-        for r in rows
+        for cond, name, summary in summaries
     ]
     header = (
         f"Benchmark: {n_episodes} episodes per condition, seed {seed}, PivotEnv-v0 at its control period; "
@@ -266,14 +268,15 @@ def _plot(episodes: dict, agents: list[str], conditions: list[str], out: Path) -
         groups: dict[float, list] = {}
         for cond in conditions:
             eps = episodes[(name, cond)]
-            if isinstance(CONDITIONS[cond].mu_tors, tuple):
-                lo, hi = CONDITIONS[cond].mu_tors
+            mu_tors = CONDITIONS[cond].mu_tors
+            if isinstance(mu_tors, tuple):
+                lo, hi = mu_tors
                 edges = np.linspace(lo, hi, 6)
                 for e in eps:
                     b = min(int(np.searchsorted(edges, e.mu_tors, side="right")) - 1, 4)
                     groups.setdefault(0.5 * (edges[b] + edges[b + 1]), []).append(e)
             else:
-                groups.setdefault(float(CONDITIONS[cond].mu_tors), []).extend(eps)
+                groups.setdefault(float(mu_tors), []).extend(eps)
         mus = sorted(groups)
         for ax, key in zip(axes, keys, strict=True):
             means = [np.mean([e.metrics[key] for e in groups[m]]) for m in mus]

@@ -46,11 +46,11 @@ class AdaptiveParams:
     model in HB_MODELS: whose h/b parameterization (4.6/4.7) initializes the estimates and
     recovers mu_tors_hat; force_limit [N]: the gripper's, applied after the law."""
 
-    alpha_h: float
-    alpha_b: float
-    k_s: float
-    lam: float
-    mu_tors: float
+    alpha_h: float | np.ndarray
+    alpha_b: float | np.ndarray
+    k_s: float | np.ndarray
+    lam: float | np.ndarray
+    mu_tors: float | np.ndarray
     model: str = "comb"
     force_limit: float = DEFAULT_FORCE_LIMIT
 
@@ -67,7 +67,7 @@ class AdaptiveParams:
             raise ValueError(f"force_limit must be > 0 N, got {self.force_limit!r}")
 
 
-def _load_ratio(known: KnownPlant, mu_tors: np.ndarray, theta: np.ndarray, force: np.ndarray) -> np.ndarray:
+def _load_ratio(known: KnownPlant, mu_tors: float | np.ndarray, theta: np.ndarray, force: np.ndarray) -> np.ndarray:
     """|f'_g / tau'_g| = m g mu_tors f_n^gamma / (mu |tau_g|)  (eqs. 3.12, 3.13)."""
     tau = np.maximum(np.abs(known.gravity_torque(theta)), _TINY_TORQUE)
     return known.weight * mu_tors * np.maximum(force, 0.0) ** known.gamma / (known.mu * tau)

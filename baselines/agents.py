@@ -198,7 +198,7 @@ def adaptive_agent(
 ) -> ControllerAgent:
     """Adaptive controller (section 4.1), configs/baselines/adaptive.yaml unless ``params``."""
     settings = _env_settings(info, **env_settings)
-    p = params if params is not None else load_config("adaptive").controller
+    p = params if params is not None else load_config("adaptive").controller_as(AdaptiveParams)
     ctrl = AdaptiveController(_with_limit(p, settings["force_limit"]), _known(info, known))
     return ControllerAgent(ctrl, name="adaptive", **settings)
 
@@ -214,7 +214,7 @@ def oracle_agent(
     """PRIVILEGED reference row: the adaptive law with adaptation off (alpha = 0) and the *true*
     mu_tors, which the caller passes explicitly (e.g. from ``info["privileged"]``)."""
     settings = _env_settings(info, **env_settings)
-    p = params if params is not None else load_config("adaptive").controller
+    p = params if params is not None else load_config("adaptive").controller_as(AdaptiveParams)
     mu = np.asarray(mu_tors, dtype=float)  # a scalar, or one true coefficient per vector-env row
     p = dataclasses.replace(p, alpha_h=0.0, alpha_b=0.0, mu_tors=float(mu) if mu.ndim == 0 else mu)
     ctrl = AdaptiveController(_with_limit(p, settings["force_limit"]), _known(info, known))
@@ -226,7 +226,7 @@ def model_free_agent(
 ) -> ControllerAgent:
     """Model-free prescribed-performance controller tracking the reference (4.12-4.17)."""
     settings = _env_settings(info, **env_settings)
-    p = params if params is not None else load_config("model_free").controller
+    p = params if params is not None else load_config("model_free").controller_as(ModelFreeParams)
     ctrl = ModelFreeController(_with_limit(p, settings["force_limit"]))
     return ControllerAgent(ctrl, name="model-free", reference="tracking" if p.reference else "goal", **settings)
 
@@ -235,7 +235,7 @@ def model_free_noref_agent(
     info: Mapping | None = None, *, params: ModelFreeParams | None = None, **env_settings: Any
 ) -> ControllerAgent:
     """Model-free controller without a reference (4.18): regulates to theta_goal."""
-    p = params if params is not None else load_config("model_free_noref").controller
+    p = params if params is not None else load_config("model_free_noref").controller_as(ModelFreeParams)
     if p.reference:
         raise ValueError("model_free_noref_agent needs params with reference=False (eq. 4.18)")
     return model_free_agent(info, params=p, **env_settings)
@@ -246,7 +246,7 @@ def constant_agent(
 ) -> ControllerAgent:
     """Constant grasping force (configs/baselines/constant.yaml: 15 N)."""
     settings = _env_settings(info, **env_settings)
-    p = params if params is not None else load_config("constant").controller
+    p = params if params is not None else load_config("constant").controller_as(ConstantForceParams)
     ctrl = ConstantForceController(_with_limit(p, settings["force_limit"]))
     return ControllerAgent(ctrl, name="constant", **settings)
 

@@ -18,18 +18,24 @@ import typing
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
+
+import numpy as np
 
 from pivot_gym.baselines.adaptive import AdaptiveParams
 from pivot_gym.baselines.constant import ConstantForceParams
 from pivot_gym.baselines.model_free import ModelFreeParams
 from pivot_gym.configs import CONFIG_DIR as BASE_CONFIG_DIR
 
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
 __all__ = [
     "CONFIG_DIR",
     "KINDS",
     "BaselineConfig",
     "ConfigError",
+    "ControllerParams",
     "ReferenceSettings",
     "from_mapping",
     "load_config",
@@ -38,13 +44,18 @@ __all__ = [
 # configs/baselines/ at the repository root (the project is installed editable).
 CONFIG_DIR = BASE_CONFIG_DIR / "baselines"
 
-KINDS: dict[str, type] = {
+ControllerParams = AdaptiveParams | ModelFreeParams | ConstantForceParams
+
+KINDS: dict[str, type[ControllerParams]] = {
     "adaptive": AdaptiveParams,
     "model_free": ModelFreeParams,
     "constant": ConstantForceParams,
 }
 
-T = TypeVar("T")
+T = TypeVar("T", bound="DataclassInstance")
+P = TypeVar("P", AdaptiveParams, ModelFreeParams, ConstantForceParams)
+# A gain that may be one value per batch row; a YAML file gives a number (see _coerce).
+_GAIN = float | np.ndarray
 
 
 class ConfigError(ValueError):
@@ -62,9 +73,23 @@ class ReferenceSettings:
 @dataclass(frozen=True)
 class BaselineConfig:
     kind: str
-    controller: AdaptiveParams | ModelFreeParams | ConstantForceParams
+    controller: ControllerParams
     reference: ReferenceSettings | None
     source: str
+
+    def controller_as(self, cls: type[P]) -> P:
+        """``controller``, checked to be a ``cls`` (a config of another kind raises ConfigError)."""
+        if not isinstance(self.controller, cls):
+            raise ConfigError(
+                f"{self.source}: kind {self.kind!r} holds {type(self.controller).__name__}, not {cls.__name__}"
+            )
+        return self.controller
+
+    def reference_settings(self) -> ReferenceSettings:
+        """``reference``, which must be given (a constant-force config may leave it out)."""
+        if self.reference is None:
+            raise ConfigError(f"{self.source}: kind {self.kind!r} has no 'reference' settings")
+        return self.reference
 
 
 def _coerce(value: Any, hint: Any, where: str) -> Any:
@@ -72,7 +97,7 @@ def _coerce(value: Any, hint: Any, where: str) -> Any:
         if not isinstance(value, bool):
             raise ConfigError(f"{where}: expected true/false, got {value!r}")
         return value
-    if hint is float:
+    if hint is float or hint == _GAIN:
         if isinstance(value, bool):
             raise ConfigError(f"{where}: expected a number, got {value!r}")
         if isinstance(value, (int, float)):
@@ -139,7 +164,7 @@ def load_config(name_or_path: str | Path) -> BaselineConfig:
     kind = data["kind"]
     if kind not in KINDS:
         raise ConfigError(f"{source}: kind {kind!r} is not one of {sorted(KINDS)}")
-    controller = from_mapping(KINDS[kind], data["controller"], source=source, section="controller")
+    controller: ControllerParams = from_mapping(KINDS[kind], data["controller"], source=source, section="controller")
     reference = None
     if "reference" in data:
         reference = from_mapping(ReferenceSettings, data["reference"], source=source, section="reference")

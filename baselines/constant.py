@@ -18,7 +18,7 @@ class ConstantForceParams:
     """force [N], held whatever the state (a float, or an (N,) array: one per batch row, for the
     open-loop scenarios side by side); force_limit [N] (the gripper's)."""
 
-    force: float
+    force: float | np.ndarray
     force_limit: float = DEFAULT_FORCE_LIMIT
 
     def __post_init__(self) -> None:

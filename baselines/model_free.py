@@ -38,12 +38,12 @@ class ModelFreeParams:
     theta_d with e (4.18); force_limit [N] (the gripper's; ``inf`` for none). The numeric gains may
     be (N,) arrays, one value per batch row (several scenarios side by side)."""
 
-    rho_0: float
-    rho_inf: float
-    decay: float
-    M: float
-    K_mf: float
-    lam: float
+    rho_0: float | np.ndarray
+    rho_inf: float | np.ndarray
+    decay: float | np.ndarray
+    M: float | np.ndarray
+    K_mf: float | np.ndarray
+    lam: float | np.ndarray
     reference: bool = True
     force_limit: float = DEFAULT_FORCE_LIMIT
 

@@ -75,7 +75,7 @@ def chapter3_report(dt: float = THESIS_DT) -> Report:
     rows: list[dict[str, Any]] = []
     for name in SCENARIOS:
         for model in MODELS:
-            row = runs[(name, model)].summary()
+            row: dict[str, Any] = {**runs[(name, model)].summary()}  # and the thesis's values beside
             thesis = THESIS_CH3.get((name, model), {})
             for key in SUMMARY_METRICS:
                 row[f"thesis_{key}"] = thesis.get(key, "")

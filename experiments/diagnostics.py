@@ -16,6 +16,7 @@ import numpy as np
 
 from pivot_gym.baselines.adaptive import AdaptiveController, model_parameters
 from pivot_gym.baselines.known import KnownPlant
+from pivot_gym.baselines.model_free import ModelFreeController
 from pivot_gym.experiments.closed_loop import Run
 from pivot_gym.experiments.sections import HB_OF_PLANT
 from pivot_gym.metrics import episode_metrics
@@ -48,6 +49,20 @@ def _memory(run: Run) -> np.ndarray:
     return run.traj.memory[:, 0, :]
 
 
+def _adaptive(run: Run) -> AdaptiveController:
+    """The run's controller, which must be the adaptive law (its estimates are what is read)."""
+    if not isinstance(run.controller, AdaptiveController):
+        raise TypeError(f"section {run.section.key} runs {type(run.controller).__name__}, not the adaptive law")
+    return run.controller
+
+
+def _model_free(run: Run) -> ModelFreeController:
+    """The run's controller, which must be the model-free law (its normalized error is what is read)."""
+    if not isinstance(run.controller, ModelFreeController):
+        raise TypeError(f"section {run.section.key} runs {type(run.controller).__name__}, not the model-free law")
+    return run.controller
+
+
 def _force_at_instants(run: Run) -> np.ndarray:
     """(T+1,) force held from each instant on (the last instant repeats the last force)."""
     f = run.traj.force[:, 0]
@@ -56,7 +71,7 @@ def _force_at_instants(run: Run) -> np.ndarray:
 
 def mu_hat(run: Run) -> np.ndarray:
     """mu_tors_hat by inverting (4.7) for the controller's model (adaptive only), m N^-gamma."""
-    return run.controller.mu_tors_estimate(_memory(run), run.traj.theta[:, 0], _force_at_instants(run))
+    return _adaptive(run).mu_tors_estimate(_memory(run), run.traj.theta[:, 0], _force_at_instants(run))
 
 
 def mu_hat_simpl(run: Run) -> np.ndarray:
@@ -71,7 +86,7 @@ def s_hat(run: Run) -> np.ndarray:
     controller computed it: from its observations (angle, rate, reference and time)."""
     tr = run.traj
     seen = {name: tr.observed(name)[:, 0] for name in ("time", "theta", "omega", "theta_ref", "omega_ref")}
-    return run.controller.normalized_error(
+    return _model_free(run).normalized_error(
         seen["time"], seen["theta"], seen["omega"], seen["theta_ref"], seen["omega_ref"]
     )
 

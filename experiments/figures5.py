@@ -56,7 +56,8 @@ def plot_chapter5(runs: list[Run], out: Path) -> None:
         groups.setdefault((run.section.key, run.rate.name), []).append(run)
     for (key, rate_name), group in groups.items():
         sec = group[0].section
-        adaptive = isinstance(group[0].controller, AdaptiveController)
+        controller = group[0].controller  # the group's section and so its controller law
+        adaptive = isinstance(controller, AdaptiveController)
         nrows = 6 if adaptive else 4
         fig, axes = plt.subplots(nrows, 1, figsize=(8, 2.0 * nrows), sharex=True)
         for run in group:
@@ -69,6 +70,8 @@ def plot_chapter5(runs: list[Run], out: Path) -> None:
             if adaptive:
                 h_true, b_true = true_hb(run)
                 hb = HB_OF_PLANT[run.plant_model]
+                if tr.memory is None:
+                    raise ValueError(f"{run.section.key} on {run.plant_model}: the run recorded no controller memory")
                 memory = tr.memory[:, 0, :]
                 axes[3].plot(tt, memory[sl, 0], color=c, label=f"h_hat ({run.plant_model})")
                 axes[3].plot(tt, h_true[sl], color=c, ls=":", label=f"h_{hb} of the plant")
@@ -87,18 +90,19 @@ def plot_chapter5(runs: list[Run], out: Path) -> None:
         axes[0].legend(fontsize=7)
         axes[1].set_ylabel("f_n [N]")
         axes[2].set_ylabel("y [mm]")
-        if adaptive:
+        if isinstance(controller, AdaptiveController):
             axes[3].set_ylabel("h [N^1.3 s^2]")
             axes[4].set_ylabel("b [N^0.3/m]")
             mu_plant = sec.plant.contact.mu_tors
             axes[5].axhline(mu_plant * 1e3, color="gold", lw=1.5, label="plant mu_tors")
             # the (4.7) inversion diverges where no mu_tors matches b_hat (5.3.3): clip the view
-            axes[5].set_ylim(0.0, 2.0e3 * max(mu_plant, first.controller.params.mu_tors))
+            # (a section's own controller: its mu_tors is one value)
+            axes[5].set_ylim(0.0, 2.0e3 * max(mu_plant, float(controller.params.mu_tors)))
             axes[5].set_ylabel("mu_tors [1e-3]")
             for a in axes[3:]:
                 a.legend(fontsize=6)
         else:
-            p = first.controller.params
+            p = controller.params
             axes[3].axhline(1.0, color="k", lw=0.8)
             axes[3].axhline(-p.M, color="k", lw=0.8, label=f"bounds (-M, 1], M = {p.M:g}")
             axes[3].set_ylabel("s_hat = s/rho" if sec.tracking else "e_hat = e/rho")

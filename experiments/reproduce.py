@@ -6,10 +6,15 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from pivot_gym.argparsing import HelpFormatter
 from pivot_gym.io import write_text
+
+if TYPE_CHECKING:
+    from pivot_gym.experiments.pipeline import Report
 
 __all__ = ["CHAPTERS", "main"]
 
@@ -44,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     from pivot_gym.experiments.studies import studies_report
 
     start = time.perf_counter()
-    jobs = []
+    jobs: list[Callable[[], Report]] = []  # each at its defaults (chapter 5 with --fast)
     if 3 in args.chapters:
         jobs.append(chapter3_report)
     if 5 in args.chapters:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 
@@ -24,7 +24,15 @@ from pivot_gym.plant import MODELS
 from pivot_gym.runner import Trajectory, no_termination, plant_rate, run
 from pivot_gym.units import DEG
 
-__all__ = ["SCENARIOS", "SUMMARY_METRICS", "Piecewise", "Scenario", "ScenarioRun", "run_scenarios"]
+__all__ = [
+    "SCENARIOS",
+    "SUMMARY_METRICS",
+    "Piecewise",
+    "Scenario",
+    "ScenarioRun",
+    "ScenarioSummary",
+    "run_scenarios",
+]
 
 
 @dataclass(frozen=True)
@@ -102,17 +110,31 @@ class ScenarioRun:
         tau_sum = -o.mass * o.gravity * o.l_center * np.cos(self.theta[:-1]) + self.external[:, 1]
         return f_sum, tau_sum
 
-    def summary(self) -> dict[str, float | str]:
+    def summary(self) -> ScenarioSummary:
+        m = episode_metrics(self.traj, SUMMARY_METRICS)
         return {
             "scenario": self.scenario.name,
             "plant": self.model,
             "dt_s": self.dt,
-            **episode_metrics(self.traj, SUMMARY_METRICS),
+            "final_angle_deg": m["final_angle_deg"],
+            "final_y_mm": m["final_y_mm"],
+            "time_to_rest_s": m["time_to_rest_s"],
         }
 
 
 # What a section-3.2 run is summarized by (definitions in pivot_gym.metrics).
 SUMMARY_METRICS = ("final_angle_deg", "final_y_mm", "time_to_rest_s")
+
+
+class ScenarioSummary(TypedDict):
+    """:meth:`ScenarioRun.summary`: the run's names, then one entry per SUMMARY_METRICS name."""
+
+    scenario: str
+    plant: str
+    dt_s: float
+    final_angle_deg: float
+    final_y_mm: float
+    time_to_rest_s: float
 
 
 def _steps(duration: float, dt: float) -> int:

@@ -97,7 +97,7 @@ class Section:
         return self.config != "model_free_noref"
 
     def reference(self) -> Reference:
-        ref = load_config(self.config).reference
+        ref = load_config(self.config).reference_settings()
         return Reference(
             self.theta_0_deg * DEG,
             self.theta_d_deg * DEG,
@@ -110,10 +110,10 @@ class Section:
         """The YAML controller parameters with this section's overrides (and, for the adaptive law,
         the h/b parameterization of the plant it runs on)."""
         cfg = load_config(self.config)
-        params = dataclasses.replace(cfg.controller, **self.overrides)
         if cfg.kind == "adaptive":
-            params = dataclasses.replace(params, model=HB_OF_PLANT[plant_model])
-        return params
+            adaptive = dataclasses.replace(cfg.controller_as(AdaptiveParams), **self.overrides)
+            return dataclasses.replace(adaptive, model=HB_OF_PLANT[plant_model])
+        return dataclasses.replace(cfg.controller_as(ModelFreeParams), **self.overrides)
 
     def controller(self, plant_model: str) -> AdaptiveController | ModelFreeController:
         """This section's controller on its own (what the diagnostics invert and evaluate)."""
@@ -125,7 +125,7 @@ class Section:
     def env_kwargs(self, plant_model: str, rate: Rate) -> dict[str, Any]:
         """PivotVectorEnv settings of this section on ``plant_model`` at ``rate``: the reference of the
         section, forces in N, and the task's termination off so that it runs its full ``t_final``."""
-        ref = load_config(self.config).reference
+        ref = load_config(self.config).reference_settings()
         return {
             "model": plant_model,
             "control_period": rate.control_dt,

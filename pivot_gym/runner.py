@@ -298,14 +298,14 @@ def _loop(
     agent_state: Any = None
     episode_start = np.ones(n, dtype=bool)
     # The env holds an external load until it is changed: set it at the steps where it changes.
-    load_changes = set()
+    load_changes: set[int] = set()
     if external_load is not None:
         changed = np.any(external_load[1:horizon] != external_load[: horizon - 1], axis=(1, 2))
         load_changes = {0, *(np.flatnonzero(changed) + 1).tolist()}
     all_running = True
     steps = 0
     for k in range(horizon):
-        if k in load_changes:
+        if external_load is not None and k in load_changes:
             env.set_external_load(external_load[k, :, 0], external_load[k, :, 1])
         actions, agent_state = agent.predict(
             seen, state=agent_state, episode_start=episode_start, deterministic=deterministic
