@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from pivot_gym.agents.config import ALGOS
-from pivot_gym.agents.evaluate import CONDITIONS, Episode, evaluate, summarize
+from pivot_gym.agents.evaluate import CONDITIONS, EPISODE_METRICS, Episode, evaluate, summarize
 from pivot_gym.argparsing import HelpFormatter
 from pivot_gym.baselines.agents import AGENT_NAMES
 from pivot_gym.io import atomic_write, markdown_table, replaced_folder, write_csv, write_json, write_text
@@ -47,17 +47,9 @@ RESULT_FILES = frozenset(
         "metrics_vs_mu_tors.png",
     }
 )
-# Table columns, in order (labels and definitions in pivot_gym.metrics).
-TABLE_METRICS = (
-    "success",
-    "rms_error_deg",
-    "final_error_deg",
-    "max_overshoot_deg",
-    "slip_mm",
-    "mean_force_N",
-    "peak_force_N",
-    "return",
-)
+# Table columns, in order (labels and definitions in pivot_gym.metrics): the episode metrics
+# less the bookkeeping ones.
+TABLE_METRICS = tuple(m for m in EPISODE_METRICS if m not in ("terminated", "steps"))
 
 
 def shipped_policies() -> dict[str, Path]:
