@@ -83,6 +83,16 @@ def _signals_deferred() -> Iterator[list[int]]:
             signal.signal(sig, handler)
 
 
+@contextmanager
+def _saving() -> Iterator[None]:
+    """A save during training: a signal that arrives meanwhile stops the run right after the save,
+    not inside it (an exception inside torch.save leaves a broken file and hides the signal)."""
+    with _signals_deferred() as seen:
+        yield
+    if seen:
+        raise KeyboardInterrupt if seen[0] == signal.SIGINT else TrainingStopped(seen[0])
+
+
 def _relative(path: str) -> str:
     """``path`` relative to the working directory when it lies below it (portable run records)."""
     try:
@@ -124,15 +134,19 @@ def _make_callbacks(
                 self.last = self.num_timesteps
                 folder = out / CHECKPOINTS / f"step_{self.num_timesteps:010d}"
                 # train_info first, the manifest last: a folder with a valid manifest is complete.
-                write_json(folder / INFO_FILE, {**info, "status": "checkpoint", "timesteps_done": self.num_timesteps})
-                save_artifacts(self.model, folder, vec_norm, env=env_record)
+                with _saving():
+                    write_json(
+                        folder / INFO_FILE, {**info, "status": "checkpoint", "timesteps_done": self.num_timesteps}
+                    )
+                    save_artifacts(self.model, folder, vec_norm, env=env_record)
             return True
 
     class SaveNormOnBest(BaseCallback):
         """On a new best evaluation, save that policy with the statistics of the same moment."""
 
         def _on_step(self) -> bool:
-            save_artifacts(self.model, out, vec_norm, prefix="best_", env=env_record)
+            with _saving():
+                save_artifacts(self.model, out, vec_norm, prefix="best_", env=env_record)
             return True
 
     callbacks: list = []

@@ -107,7 +107,8 @@ def test_bad_timesteps_exit_2_before_training(tiny, tmp_path, timesteps, capsys)
 def test_sigterm_saves_a_loadable_run_and_exits_143(tiny, tmp_path):
     out = tmp_path / "run"
     cmd = [sys.executable, "-m", "pivot_gym", "train", "--algo", "ppo", "--config", str(tiny)]
-    cmd += ["--timesteps", "10000000", "--checkpoint-freq", "256", "--eval-freq", "0", "--out", str(out)]
+    # Checkpoints every 64 steps: the signal very likely lands inside a save.
+    cmd += ["--timesteps", "10000000", "--checkpoint-freq", "64", "--eval-freq", "0", "--out", str(out)]
     proc = subprocess.Popen([*cmd, "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 240
     while not list((out / "checkpoints").glob("step_*/manifest.json")) and time.monotonic() < deadline:
@@ -123,3 +124,20 @@ def test_sigterm_saves_a_loadable_run_and_exits_143(tiny, tmp_path):
     assert json.loads((out / "manifest.json").read_text())["num_timesteps"] == info["timesteps_done"]
     assert not list(Path(out).rglob(".*.tmp"))
     assert os.access(out / "policy.pt", os.R_OK)
+
+
+@pytest.mark.parametrize(
+    ("signum", "raised"), [(signal.SIGTERM, "TrainingStopped"), (signal.SIGINT, "KeyboardInterrupt")]
+)
+def test_a_signal_during_a_save_stops_the_run_after_the_save(tiny, tmp_path, signum, raised):
+    # The save completes (a loadable checkpoint), then the stop is raised.
+    from pivot_gym.agents.train import TrainingStopped, _saving, _stop_on_sigterm
+
+    out = tmp_path / "run"
+    _train(tiny, out, timesteps=128)
+    exc_type = TrainingStopped if raised == "TrainingStopped" else KeyboardInterrupt
+    with _stop_on_sigterm(), pytest.raises(exc_type), _saving():
+        os.kill(os.getpid(), signum)
+        time.sleep(0.05)
+        (tmp_path / "written").write_text("the save went on")
+    assert (tmp_path / "written").read_text() == "the save went on"
