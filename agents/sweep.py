@@ -83,11 +83,16 @@ def _values(path: Path, key: str, raw: object) -> list[Any]:
 
 
 def _number(path: Path, where: str, value: object, *, low: float, integer: bool = False) -> float:
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    if not ok or (integer and float(value).is_integer() is False) or float(value) < low:  # type: ignore[arg-type]
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float))
+        or not math.isfinite(value)
+        or (integer and not float(value).is_integer())
+        or value < low
+    ):
         kind = "a whole number" if integer else "a finite number"
         _fail(path, f"{where} must be {kind} >= {low:g}, got {value!r}")
-    return float(value)  # type: ignore[arg-type]
+    return float(value)
 
 
 def resolve_sweep_file(name_or_path: str | Path) -> Path:

@@ -9,6 +9,7 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 from pivot_gym.agents.benchmark import main
+from tests.test_agents import TINY
 
 FAST = ["--episodes", "2", "--conditions", "nominal"]
 
@@ -20,12 +21,10 @@ def run(tmp_path_factory):
 
     tmp = tmp_path_factory.mktemp("bench")
     cfg_file = tmp / "ppo.yml"
-    cfg_file.write_text(
-        "PivotEnv-v0:\n  n_envs: 2\n  n_timesteps: 128\n  policy: MlpPolicy\n  normalize: true\n"
-        "  n_steps: 64\n  batch_size: 64\n  n_epochs: 1\n"
-    )
+    cfg_file.write_text(TINY["ppo"])
     out = tmp / "run"
-    train(load_train_config("ppo", cfg_file), out, eval_freq=0, checkpoint_freq=64, progress_bar=False)
+    cfg = load_train_config("ppo", cfg_file)
+    train(cfg, out, timesteps=128, eval_freq=0, checkpoint_freq=64, progress_bar=False)
     return out
 
 

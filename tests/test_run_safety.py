@@ -17,18 +17,10 @@ from pivot_gym.agents.artifacts import load_trained
 from pivot_gym.agents.config import load_train_config
 from pivot_gym.agents.run_folder import RunFolderError, latest_save
 from pivot_gym.agents.train import main, train
+from tests.test_agents import TINY as TINY_CONFIGS
 
-TINY = """PivotEnv-v0:
-  n_envs: 2
-  n_timesteps: 256
-  policy: MlpPolicy
-  normalize: true
-  n_steps: 64
-  batch_size: 64
-  n_epochs: 1
-  learning_rate: lin_3e-4
-  policy_kwargs: {net_arch: [16, 16]}
-"""
+# The tests' tiny PPO with a decaying learning rate, so a resumed run continues a schedule.
+TINY = TINY_CONFIGS["ppo"] + "  learning_rate: lin_3e-4\n"
 
 
 @pytest.fixture()
