@@ -206,6 +206,25 @@ def _copy_row(src: Mapping[str, Any], dst: dict[str, Any], i: int) -> None:
             dst[key][i] = value[i]
 
 
+def _batched_options(options: Sequence[Mapping[str, Any]]) -> dict[str, np.ndarray] | None:
+    """The episodes' options as one (N,) array per key, when every episode pins the same keys to
+    finite scalars (e.g. one mu_tors each); else None. The sampler draws every quantity whether
+    pinned or not, so one reset with arrays starts exactly the episodes of one reset per env."""
+    keys = set(options[0])
+    if len(options) < 2 or not keys or any(set(o) != keys for o in options):
+        return None
+    out = {}
+    for key in sorted(keys):
+        values = [o[key] for o in options]
+        if not all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) for v in values):
+            return None
+        arr = np.asarray(values, dtype=np.float64)
+        if not np.all(np.isfinite(arr)):
+            return None
+        out[key] = arr
+    return out
+
+
 def _reset(
     env: PivotVectorEnv, seeds: Sequence[int | None], options: Sequence[Mapping[str, Any]]
 ) -> tuple[np.ndarray, dict[str, Any]]:
@@ -216,6 +235,10 @@ def _reset(
     again on their own (reset_mask), reseeded, so their draws are still those of their seed.
     """
     n = env.num_envs
+    batched = _batched_options(options)
+    if batched is not None:  # one reset with per-env arrays: what the per-env resets below give
+        obs, first = env.reset(seed=list(seeds), options=batched)
+        return obs, copy.deepcopy({k: v for k, v in first.items() if not k.startswith("_")})
     obs, first = env.reset(seed=list(seeds), options=dict(options[0]))
     info = copy.deepcopy({k: v for k, v in first.items() if not k.startswith("_")})
     for i in range(1, n):
@@ -239,6 +262,7 @@ def run(
     external_load: np.ndarray | None = None,
     max_steps: int | None = None,
     deterministic: bool = True,
+    vector_env: Callable[..., PivotVectorEnv] | None = None,
 ) -> Trajectory:
     """Run one episode per seed side by side until every episode has ended; record a Trajectory.
 
@@ -247,6 +271,8 @@ def run(
     :data:`ENV_RATE`, :func:`no_termination`). ``external_load`` (T, N, 2) [force N, torque N m] is
     applied during step k (the open-loop scenarios of thesis section 3.2.2). ``max_steps`` ends
     every episode after that many steps at the latest. One ``predict`` per step for all episodes.
+    ``vector_env`` builds the env instead of :class:`PivotVectorEnv` (called with ``num_envs`` and
+    ``env_kwargs``): a subclass with another plant, e.g. the MuJoCo engine.
     """
     n = len(seeds)
     if n < 1:
@@ -254,7 +280,7 @@ def run(
     opts = tuple(dict(o) for o in options) if options is not None else tuple({} for _ in range(n))
     if len(opts) != n:
         raise ValueError(f"got {len(opts)} reset options for {n} seeds")
-    env = PivotVectorEnv(num_envs=n, **dict(env_kwargs or {}))
+    env = (vector_env or PivotVectorEnv)(num_envs=n, **dict(env_kwargs or {}))
     horizons = [h for h in (max_steps, env.max_episode_steps) if h is not None]
     if not horizons:
         raise ValueError("the episodes need an end: give max_steps or an env max_episode_steps")
