@@ -10,7 +10,7 @@ and are scored with the metric vocabulary of :mod:`pivot_gym.metrics`.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -27,8 +27,10 @@ __all__ = [
     "EPISODE_METRICS",
     "Condition",
     "Episode",
+    "condition_env",
     "episode_options",
     "evaluate",
+    "evaluate_agents",
     "summarize",
 ]
 
@@ -49,19 +51,28 @@ EPISODE_METRICS = (
 
 @dataclass(frozen=True)
 class Condition:
-    """mu_tors for the episodes: a fixed value, or a (low, high) range drawn per episode."""
+    """The episodes of one test condition: mu_tors (a fixed value, or a (low, high) range drawn per
+    episode, passed as each episode's reset option), and what else differs from PivotEnv-v0:
+    ``env_kwargs`` (PivotEnv's keyword arguments: ``sensors``, ``actuator``, ``randomize``, ...),
+    ``engine`` ("native", or "mujoco": the PivotMujoco-v0 plant), described in words by ``change``."""
 
     name: str
     mu_tors: float | tuple[float, float]
     source: str
+    change: str = ""
+    env_kwargs: Mapping[str, Any] = field(default_factory=dict)
+    engine: str = "native"
+    family: str = "mu_tors"
 
     @property
     def description(self) -> str:
         """E.g. "mu_tors = 0.643e-3 (Table 3.1)" -- written from the value, never retyped."""
         if isinstance(self.mu_tors, tuple):
             lo, hi = self.mu_tors
-            return f"mu_tors ~ U[{_milli(lo)}, {_milli(hi)}] ({self.source})"
-        return f"mu_tors = {_milli(self.mu_tors)} ({self.source})"
+            mu = f"mu_tors ~ U[{_milli(lo)}, {_milli(hi)}] ({self.source})"
+        else:
+            mu = f"mu_tors = {_milli(self.mu_tors)} ({self.source})"
+        return f"{self.change}; {mu}" if self.change else mu
 
 
 def _milli(value: float) -> str:
@@ -123,14 +134,75 @@ def evaluate(
     ``make_agent(reset_info)`` builds the agent once the episodes' reset info (the vector env's,
     one row per episode) is known: scripted agents read the known parameters from it, the
     privileged oracle its true mu_tors. ``env_kwargs`` are PivotEnv-v0's (``max_episode_steps``
-    included; default 600).
+    included; default 600), applied over the condition's own.
     """
-    specs = episode_options(condition, n_episodes, seed)
-    tr = run(make_agent, [s for s, _ in specs], [o for _, o in specs], env_kwargs=env_kwargs)
-    episodes = []
-    for i, (s, o) in enumerate(specs):
-        ep = tr.episode(i)
-        series = {
+    return evaluate_agents({"": make_agent}, [condition], n_episodes, seed, env_kwargs)[("", condition.name)]
+
+
+def condition_env(condition: Condition, env_kwargs: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The vector-env keyword arguments of ``condition``: its own, then ``env_kwargs`` over them."""
+    return {**dict(condition.env_kwargs), **dict(env_kwargs or {})}
+
+
+def _vector_env(engine: str) -> Callable[..., Any] | None:
+    if engine == "native":
+        return None
+    if engine == "mujoco":
+        from pivot_gym.agents.suite import MujocoVectorEnv
+
+        return MujocoVectorEnv
+    raise ValueError(f"unknown engine {engine!r}: 'native' or 'mujoco'")
+
+
+def evaluate_agents(
+    factories: Mapping[str, AgentFactory],
+    conditions: Sequence[Condition],
+    n_episodes: int,
+    seed: int = 0,
+    env_kwargs: Mapping[str, Any] | None = None,
+    series: int | None = None,
+) -> dict[tuple[str, str], list[Episode]]:
+    """Every agent on the ``n_episodes`` of every condition, all in one vector env: ``{(agent,
+    condition): episodes}``. The conditions must share their env (``env_kwargs`` and engine; they
+    may differ in mu_tors, a reset option); each agent gets a block of rows and faces exactly the
+    episodes it would face alone (every env row draws from its own seeded generator). One env step
+    and one ``predict`` per agent per control step for all of them. ``series``: keep the time
+    series of each block's first ``series`` episodes only (default: all).
+    """
+    if not factories or not conditions:
+        raise ValueError("evaluate_agents needs at least one agent and one condition")
+    first = conditions[0]
+    for c in conditions[1:]:
+        if c.engine != first.engine or dict(c.env_kwargs) != dict(first.env_kwargs):
+            raise ValueError(f"conditions {first.name!r} and {c.name!r} need different envs; evaluate them apart")
+    specs = [(c, s, o) for c in conditions for s, o in episode_options(c, n_episodes, seed)]
+    names = list(factories)
+    m = len(specs)
+    stacked = _stacked_factory([factories[a] for a in names], m)
+    seeds = [s for _ in names for _, s, _ in specs]
+    options = [o for _ in names for _, _, o in specs]
+    tr = run(
+        stacked,
+        seeds,
+        options,
+        env_kwargs=condition_env(first, env_kwargs),
+        vector_env=_vector_env(first.engine),
+    )
+    out: dict[tuple[str, str], list[Episode]] = {}
+    for b, name in enumerate(names):
+        counts: dict[str, int] = {}
+        for r, (c, s, o) in enumerate(specs):
+            i = counts.get(c.name, 0)
+            counts[c.name] = i + 1
+            ep = tr.episode(b * m + r)
+            keep = series is None or i < series
+            out.setdefault((name, c.name), []).append(_episode(c.name, i, s, o, ep, keep))
+    return out
+
+
+def _episode(condition: str, index: int, seed: int, options: Mapping[str, float], ep: Any, keep: bool) -> Episode:
+    series = (
+        {
             "t": ep.t,
             "theta": ep.theta[:, 0],
             "theta_ref": ep.observed("theta_ref")[:, 0],
@@ -138,19 +210,66 @@ def evaluate(
             "slip": ep.y[:, 0],
             "reward": ep.reward[:, 0],
         }
-        episodes.append(
-            Episode(
-                condition.name,
-                i,
-                s,
-                o["mu_tors"],
-                float(ep.theta_0[0]),
-                float(ep.theta_goal[0]),
-                episode_metrics(ep, EPISODE_METRICS),
-                series,
-            )
-        )
-    return episodes
+        if keep
+        else {}
+    )
+    return Episode(
+        condition,
+        index,
+        seed,
+        options["mu_tors"],
+        float(ep.theta_0[0]),
+        float(ep.theta_goal[0]),
+        episode_metrics(ep, EPISODE_METRICS),
+        series,
+    )
+
+
+def _info_block(info: Mapping[str, Any], rows: slice) -> dict[str, Any]:
+    """Rows ``rows`` of a vector reset info (masks dropped)."""
+    return {
+        k: _info_block(v, rows) if isinstance(v, Mapping) else np.asarray(v)[rows]
+        for k, v in info.items()
+        if not k.startswith("_")
+    }
+
+
+def _stacked_factory(factories: Sequence[AgentFactory], block: int) -> AgentFactory:
+    """One agent over consecutive blocks of ``block`` rows, block b run by ``factories[b]`` (built
+    from its rows of the reset info); one factory is returned as it is."""
+    if len(factories) == 1:
+        return factories[0]
+
+    def make(info: Mapping[str, Any]) -> Any:
+        slices = [slice(b * block, (b + 1) * block) for b in range(len(factories))]
+        return _Stacked([f(_info_block(info, sl)) for f, sl in zip(factories, slices, strict=True)], slices)
+
+    return make
+
+
+class _Stacked:
+    """Agents side by side on row blocks of one batch; the state is the list of theirs."""
+
+    def __init__(self, agents: Sequence[Any], slices: Sequence[slice]) -> None:
+        self.agents = list(agents)
+        self.slices = list(slices)
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, list[Any]]:
+        states = state if state is not None else [None] * len(self.agents)
+        actions = np.empty((observation.shape[0], 1), dtype=np.float64)
+        new = []
+        for agent, sl, st in zip(self.agents, self.slices, states, strict=True):
+            start = None if episode_start is None else episode_start[sl]
+            a, s = agent.predict(observation[sl], state=st, episode_start=start, deterministic=deterministic)
+            actions[sl] = np.asarray(a, dtype=np.float64).reshape(sl.stop - sl.start, 1)
+            new.append(s)
+        return actions, new
 
 
 def summarize(episodes: Sequence[Episode]) -> dict[str, float]:
