@@ -1,18 +1,30 @@
-"""``pivot-gym benchmark``: every agent on the same seeded episodes under several mu_tors
-conditions; a Markdown table (printed and saved), CSV and JSON beside it, and PNG plots.
+"""``pivot-gym benchmark``: every agent on the same seeded episodes of the robustness suite
+(:mod:`pivot_gym.agents.suite`), with interval estimates (:mod:`pivot_gym.agents.stats`) and
+provenance (:mod:`pivot_gym.agents.provenance`) in every result file.
 
-Agents: the shipped PPO and SAC policies (``agents/pretrained/<algo>/``, or ``--policy
-NAME=RUN_DIR`` for your own), and the scripted baselines: adaptive (section 4.1), model-free
-(4.2), model-free without reference (4.18), constant force, and the privileged known-mu oracle.
-All run through :func:`pivot_gym.agents.evaluate.evaluate` (the one closed-loop runner) and are
-scored with the names of :mod:`pivot_gym.metrics`.
+Agents: the shipped learned policies (``agents/pretrained/ppo``, ``sac``: one training seed each;
+``robust-ppo``, ``robust-sac``: a folder of seed folders, when shipped) or ``--policy NAME=DIR``
+(a run folder, or a folder of seed run folders); the scripted baselines (adaptive, section 4.1;
+model-free, 4.2; model-free without reference, 4.18; constant force; the privileged known-mu
+oracle) at the env's 10 ms period; and the adaptive and model-free controllers at the thesis's
+1e-4 s period (``adaptive@1e-4s``, ``model-free@1e-4s``) on a subset of the suite
+(:data:`DESIGN_RATE_CONDITIONS`, for their cost). Every seed of every agent faces the same episodes.
+
+Results (``--out``, replaced whole): benchmark.md (the summary table, then the per-condition
+table), benchmark.csv (per agent and condition), episodes.csv (per episode and seed),
+benchmark.json (everything, with the provenance record) and PNG plots. The same seed gives
+byte-identical files. docs/benchmark.md says how to read them and how the 3-minute budget is met.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import math
+import os
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -20,21 +32,53 @@ from typing import Any
 import numpy as np
 
 from pivot_gym.agents.config import ALGOS
-from pivot_gym.agents.evaluate import CONDITIONS, EPISODE_METRICS, Episode, evaluate, summarize
+from pivot_gym.agents.evaluate import EPISODE_METRICS, Episode, evaluate_agents, summarize
+from pivot_gym.agents.stats import episodes_for_lower_bound, wilson_interval
+from pivot_gym.agents.suite import DEFAULT_CONDITIONS, OPT_IN, SUITE, env_groups, resolve_conditions
 from pivot_gym.argparsing import HelpFormatter
 from pivot_gym.baselines.agents import AGENT_NAMES
 from pivot_gym.io import atomic_write, markdown_table, replaced_folder, write_csv, write_json, write_text
 from pivot_gym.metrics import METRICS
-from pivot_gym.runner import AgentFactory
+from pivot_gym.registration import DEFAULT_MAX_EPISODE_STEPS
+from pivot_gym.runner import AgentFactory, plant_rate
+from pivot_gym.spaces import DEFAULT_CONTROL_PERIOD
 from pivot_gym.units import DEG
 
-__all__ = ["DEFAULT_AGENTS", "PRETRAINED_DIR", "TABLE_METRICS", "agent_factories", "main", "run_benchmark"]
+__all__ = [
+    "BASELINE",
+    "DEFAULT_AGENTS",
+    "DESIGN_RATE_AGENTS",
+    "DESIGN_RATE_CONDITIONS",
+    "PRETRAINED_DIR",
+    "ROBUST_AGENTS",
+    "TABLE_METRICS",
+    "TARGETS",
+    "agent_factories",
+    "main",
+    "run_benchmark",
+    "seed_folders",
+    "summary_rows",
+]
 
 # Package data of pivot_gym.agents; pip installs it as plain files.
 PRETRAINED_DIR = Path(str(resources.files("pivot_gym.agents"))) / "pretrained"
-# The learned agents (one shipped policy per algorithm) first, then the scripted baselines.
+# The ideal-sim learned agents (one shipped policy per algorithm) first, then the scripted baselines.
 DEFAULT_AGENTS = (*ALGOS, *AGENT_NAMES)
-DEFAULT_EPISODES = 50  # per condition
+# Learned agents trained on PivotEnvRealistic-v0 (several training seeds each), when shipped.
+ROBUST_AGENTS = tuple(f"robust-{a}" for a in ALGOS)
+# The thesis's controllers at its solver step (every plant step of 1e-4 s), over the same 6 s.
+DESIGN_RATE = 1e-4
+_RATE_LABEL = "1e-4"  # DESIGN_RATE as the row names and the tables write it
+EPISODE_TIME = DEFAULT_MAX_EPISODE_STEPS * DEFAULT_CONTROL_PERIOD  # s (600 steps of 10 ms)
+DESIGN_RATE_AGENTS = {f"{name}@{_RATE_LABEL}s": name for name in ("adaptive", "model-free")}
+# Where the design-rate rows run by default: 100x the steps of a 10 ms episode (docs/benchmark.md).
+DESIGN_RATE_CONDITIONS = ("nominal", "realistic")
+# The reference of the comparisons: the adaptive controller at the env's 10 ms period.
+BASELINE = "adaptive"
+DEFAULT_EPISODES = episodes_for_lower_bound()  # per condition: 100 % then has a Wilson lower end >= 93 %
+# The issue's acceptance targets (robust agents): success and its Wilson lower end on every condition;
+# RMS error below the baseline's on this fraction of the conditions.
+TARGETS = {"success": 0.95, "success_low": 0.90, "rms_fraction": 0.80}
 # Everything the benchmark writes into its folder (and so may replace).
 RESULT_FILES = frozenset(
     {
@@ -45,18 +89,50 @@ RESULT_FILES = frozenset(
         "trajectories_nominal.png",
         "trajectories_hard.png",
         "metrics_vs_mu_tors.png",
+        "success_by_condition.png",
+        "rms_by_condition.png",
+        "profile_rms.png",
+        "profile_success.png",
     }
 )
-# Table columns, in order (labels and definitions in pivot_gym.metrics): the episode metrics
-# less the bookkeeping ones.
+# Table columns after success and RMS error (labels and definitions in pivot_gym.metrics): the
+# episode metrics less the bookkeeping ones.
 TABLE_METRICS = tuple(m for m in EPISODE_METRICS if m not in ("terminated", "steps"))
+# Metrics with interval estimates over training seeds (learned agents).
+SEED_METRICS = ("success", "rms_error_deg", "slip_mm")
+
+
+# ---------------------------------------------------------------------------------------------
+# Agents
+
+
+def _loadable(folder: Path) -> bool:
+    from pivot_gym.agents.artifacts import MANIFEST_FILE, MODEL_FILE
+
+    return (folder / MANIFEST_FILE).exists() or (folder / MODEL_FILE).exists()
+
+
+def seed_folders(path: Path) -> list[Path]:
+    """The training seeds of a learned agent: ``path`` itself if it holds a policy (a run folder or a
+    checkpoint), else its subfolders that do (sorted by name), else ``[path]`` (loading then says why)."""
+    path = Path(path)
+    if _loadable(path) or not path.is_dir():
+        return [path]
+    seeds = sorted((p for p in path.iterdir() if p.is_dir() and _loadable(p)), key=lambda p: p.name)
+    return seeds or [path]
 
 
 def shipped_policies() -> dict[str, Path]:
-    """The learned policies that ship in agents/pretrained/ (those present), in the safe form."""
-    from pivot_gym.agents.artifacts import MANIFEST_FILE
-
-    return {a: PRETRAINED_DIR / a for a in ALGOS if (PRETRAINED_DIR / a / MANIFEST_FILE).exists()}
+    """The learned agents shipped in agents/pretrained/ (those present): ``ppo``, ``sac`` (one seed)
+    and ``robust-ppo``, ``robust-sac`` (seed folders)."""
+    out = {}
+    for name in (*ALGOS, *ROBUST_AGENTS):
+        folder = PRETRAINED_DIR / name
+        if folder.is_dir() and (
+            _loadable(folder) or len(seed_folders(folder)) > 1 or _loadable(seed_folders(folder)[0])
+        ):
+            out[name] = folder
+    return out
 
 
 def _baseline_factory(name: str) -> AgentFactory:
@@ -71,57 +147,592 @@ def _baseline_factory(name: str) -> AgentFactory:
     return factory
 
 
+class FastPolicy:
+    """A trained agent's deterministic ``predict`` without SB3's per-call bookkeeping (switching
+    the modules to eval mode, building a distribution object): the same network calls in the same
+    order on the same tensors, so the same actions bit for bit (tests/test_robust_benchmark.py),
+    at a fraction of the cost for the benchmark's thousands of small batches. Anything other than
+    an MLP PPO/A2C (Gaussian) or SAC policy without gSDE falls back to the agent's own predict."""
+
+    def __init__(self, agent: Any) -> None:
+        self.agent = agent
+        self.policy: Any = None
+        self._act: Any = None
+        try:
+            from stable_baselines3.common.distributions import DiagGaussianDistribution
+            from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
+            from stable_baselines3.sac.policies import SACPolicy
+        except ImportError:
+            return
+        policy: Any = agent.model if isinstance(agent.model, BasePolicy) else getattr(agent.model, "policy", None)
+        self.policy = policy
+        if isinstance(policy, ActorCriticPolicy) and isinstance(policy.action_dist, DiagGaussianDistribution):
+            if not policy.use_sde:
+
+                def act(obs: Any) -> Any:
+                    # What get_distribution does (BaseModel's extract_features, the actor's extractor).
+                    features: Any = BasePolicy.extract_features(policy, obs, policy.pi_features_extractor)
+                    return policy.action_net(policy.mlp_extractor.forward_actor(features))
+
+                self._act = act
+        elif isinstance(policy, SACPolicy) and not policy.actor.use_sde:
+            import torch
+
+            actor = policy.actor
+
+            def act_sac(obs: Any) -> Any:
+                features = actor.extract_features(obs, actor.features_extractor)
+                return torch.tanh(actor.mu(actor.latent_pi(features)))
+
+            self._act = act_sac
+
+    def predict(
+        self, observation: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, Any]:
+        if self._act is None or not deterministic or self.policy.training:
+            return self.agent.predict(observation, state, episode_start, deterministic)
+        import torch
+
+        policy = self.policy
+        obs, _ = policy.obs_to_tensor(self.agent.normalize_obs(np.asarray(observation)))
+        with torch.no_grad():
+            actions = self._act(obs)
+        actions = actions.cpu().numpy().reshape((-1, *policy.action_space.shape))
+        if policy.squash_output:
+            actions = policy.unscale_action(actions)
+        else:
+            actions = np.clip(actions, policy.action_space.low, policy.action_space.high)
+        return actions, state
+
+
 def _trained_factory(run_dir: Path, trust: bool) -> AgentFactory:
     from pivot_gym.agents.artifacts import load_trained
 
-    agent = load_trained(run_dir, trust=trust)
+    agent = FastPolicy(load_trained(run_dir, trust=trust))
     return lambda info: agent
 
 
-def agent_factories(names: Sequence[str], policies: Mapping[str, Path], trust: bool = False) -> dict[str, AgentFactory]:
-    """name -> factory(reset_info) -> agent. Learned agents come from ``policies[name]`` (a run
-    folder or one of its checkpoints), loaded when this is called, so a bad policy fails early."""
-    clash = sorted(set(policies) & set(AGENT_NAMES))
+@dataclass(frozen=True)
+class AgentSpec:
+    """One row of the tables: its name, the factory of each of its seeds (block name -> factory),
+    its kind ("learned", "baseline" or "design-rate") and the env settings it runs with."""
+
+    name: str
+    blocks: dict[str, AgentFactory]
+    kind: str
+    policy_dirs: tuple[Path, ...] = ()
+
+    @property
+    def n_seeds(self) -> int:
+        return len(self.blocks)
+
+
+def _specs(names: Sequence[str], policies: Mapping[str, Path], trust: bool) -> list[AgentSpec]:
+    clash = sorted(set(policies) & (set(AGENT_NAMES) | set(DESIGN_RATE_AGENTS)))
     if clash:
         raise ValueError(f"policy name(s) {clash} are built-in agents; give your policy another name")
-    out = {}
+    out = []
     for name in names:
         if name in AGENT_NAMES:
-            out[name] = _baseline_factory(name)
+            out.append(AgentSpec(name, {name: _baseline_factory(name)}, "baseline"))
+        elif name in DESIGN_RATE_AGENTS:
+            out.append(AgentSpec(name, {name: _baseline_factory(DESIGN_RATE_AGENTS[name])}, "design-rate"))
         elif name in policies:
-            out[name] = _trained_factory(Path(policies[name]), trust)
+            dirs = seed_folders(Path(policies[name]))
+            blocks = {f"{name}/{d.name}" if len(dirs) > 1 else name: _trained_factory(d, trust) for d in dirs}
+            out.append(AgentSpec(name, blocks, "learned", tuple(dirs)))
         else:
-            raise ValueError(f"unknown agent {name!r}: not a baseline {AGENT_NAMES} and no policy given for it")
+            known = (*AGENT_NAMES, *DESIGN_RATE_AGENTS)
+            raise ValueError(f"unknown agent {name!r}: not a baseline {known} and no policy given for it")
     return out
 
 
-def _cell(summary: Mapping[str, float], key: str) -> str:
-    mean, std = summary[f"{key}_mean"], summary[f"{key}_std"]
-    if key == "success":
-        return f"{100 * mean:.0f}"
+def agent_factories(names: Sequence[str], policies: Mapping[str, Path], trust: bool = False) -> dict[str, AgentFactory]:
+    """name -> factory(reset_info) -> agent, one per training seed (``NAME/<seed folder>`` for an agent
+    given as a folder of seeds). Learned agents come from ``policies[name]``, loaded when this is
+    called, so a bad policy fails early."""
+    return {block: f for spec in _specs(names, policies, trust) for block, f in spec.blocks.items()}
+
+
+# ---------------------------------------------------------------------------------------------
+# Running
+
+
+@contextlib.contextmanager
+def _single_threaded() -> Iterator[None]:
+    """torch and numba on one thread each for the run, restored afterwards. The benchmark's batches are
+    small; with both libraries' thread pools on a 2-core machine (and any other load) they wait on each
+    other's spinning threads, 5-10x slower (docs/benchmark.md)."""
+    restore = []
+    try:
+        import torch
+
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        restore.append(lambda: torch.set_num_threads(threads))
+    except ImportError:
+        pass
+    import numba
+
+    nb = numba.get_num_threads()
+    numba.set_num_threads(1)
+    restore.append(lambda: numba.set_num_threads(nb))
+    try:
+        yield
+    finally:
+        for undo in restore:
+            undo()
+
+
+def design_rate_env() -> dict[str, Any]:
+    """Env settings of the design-rate rows: every 1e-4 s plant step, episodes of the same 6 s."""
+    return {**plant_rate(DESIGN_RATE), "max_episode_steps": round(EPISODE_TIME / DESIGN_RATE)}
+
+
+# One unit of work: the 10 ms blocks ("fast") or the design-rate blocks ("design") on conditions that
+# share one env, run as one batch; and its rough cost for balancing workers (a design-rate
+# condition's 100x steps outweigh a 10 ms group's more blocks about 3:1, measured).
+Job = tuple[str, tuple[str, ...]]
+_JOB_COST = {"fast": 1.0, "design": 3.0}
+
+
+def _jobs(specs: Sequence[AgentSpec], conditions: Sequence[str], design: Sequence[str]) -> list[Job]:
+    has_fast = any(s.kind != "design-rate" for s in specs)
+    has_slow = any(s.kind == "design-rate" for s in specs)
+    jobs: list[Job] = []
+    for group in env_groups(conditions):
+        if has_fast:
+            jobs.append(("fast", tuple(c.name for c in group)))
+        chosen = tuple(c.name for c in group if c.name in design)
+        if has_slow and chosen:
+            jobs.append(("design", chosen))
+    return jobs
+
+
+def _run_job(specs: Sequence[AgentSpec], job: Job, n: int, seed: int) -> dict[tuple[str, str], list[Episode]]:
+    kind, names = job
+    blocks = {b: f for s in specs if (s.kind == "design-rate") == (kind == "design") for b, f in s.blocks.items()}
+    env = design_rate_env() if kind == "design" else None
+    with _single_threaded():
+        return evaluate_agents(blocks, [SUITE[c] for c in names], n, seed, env_kwargs=env, series=1)
+
+
+def _split(jobs: Sequence[Job], workers: int) -> list[list[Job]]:
+    """Jobs over ``workers`` lists, largest first onto the least loaded (ties: the first)."""
+    lists: list[list[Job]] = [[] for _ in range(workers)]
+    load = [0.0] * workers
+    for job in sorted(jobs, key=lambda j: -_JOB_COST[j[0]] * (1 + 0.1 * len(j[1]))):
+        i = load.index(min(load))
+        lists[i].append(job)
+        load[i] += _JOB_COST[job[0]] * (1 + 0.1 * len(job[1]))
+    return [jobs_ for jobs_ in lists if jobs_]
+
+
+_WORKER_SPECS: list[AgentSpec] = []
+
+
+def _init_worker(names: Sequence[str], policies: Mapping[str, str], trust: bool) -> None:
+    _WORKER_SPECS[:] = _specs(names, {k: Path(v) for k, v in policies.items()}, trust)
+
+
+def _work(jobs: Sequence[Job], n: int, seed: int) -> dict[tuple[str, str], list[Episode]]:
+    out: dict[tuple[str, str], list[Episode]] = {}
+    for job in jobs:
+        out.update(_run_job(_WORKER_SPECS, job, n, seed))
+    return out
+
+
+def _run_all(
+    specs: Sequence[AgentSpec],
+    conditions: Sequence[str],
+    design: Sequence[str],
+    n: int,
+    seed: int,
+    workers: int = 1,
+    rebuild: tuple[Sequence[str], Mapping[str, Path], bool] | None = None,
+) -> dict[tuple[str, str], list[Episode]]:
+    """(block, condition) -> episodes: per env group one batch of every 10 ms block, one of every
+    design-rate block on the group's design-rate conditions. ``workers > 1`` runs the batches in that
+    many fresh processes (each loads the agents again from ``rebuild`` = (names, policies, trust));
+    the episodes are the same as in one process."""
+    jobs = _jobs(specs, conditions, design)
+    if workers <= 1 or len(jobs) < 2 or rebuild is None:
+        out: dict[tuple[str, str], list[Episode]] = {}
+        for job in jobs:
+            out.update(_run_job(specs, job, n, seed))
+        return out
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    names, policies, trust = rebuild
+    parts = _split(jobs, workers)
+    init = (list(names), {k: str(v) for k, v in policies.items() if k in names}, trust)
+    ctx = multiprocessing.get_context("spawn")  # a fresh interpreter: no forked thread pools
+    with ProcessPoolExecutor(len(parts), mp_context=ctx, initializer=_init_worker, initargs=init) as pool:
+        results = [pool.submit(_work, part, n, seed) for part in parts]
+        merged: dict[tuple[str, str], list[Episode]] = {}
+        for r in results:
+            merged.update(r.result())
+    return merged
+
+
+# ---------------------------------------------------------------------------------------------
+# Statistics
+
+
+def _wilson(k: int, n: int) -> tuple[float, float]:
+    return wilson_interval(k, n)
+
+
+def _stats(
+    specs: Sequence[AgentSpec],
+    conditions: Sequence[str],
+    episodes: Mapping[tuple[str, str], list[Episode]],
+    seed: int,
+    intervals: bool,
+) -> list[dict[str, Any]]:
+    """One row per (condition, agent) it ran: pooled means and standard deviations (``<metric>_mean``,
+    ``_std``, as pivot_gym.metrics.summarize), the success rate with its Wilson interval over all
+    episodes of all seeds, and the RMS error's mean with a bootstrap interval: over training seeds
+    (stratified by episode) for an agent of >= 2 seeds, with its IQM; over episodes otherwise."""
+    rows = []
+    for spec in specs:
+        ran = [c for c in conditions if all((b, c) in episodes for b in spec.blocks)]
+        if not ran:
+            continue
+        n_eps = len(episodes[(next(iter(spec.blocks)), ran[0])])
+        seed_stats = _seed_aggregates(spec, ran, episodes, seed) if intervals and spec.n_seeds >= 2 else {}
+        episode_ci = (
+            _episode_intervals(spec, ran, episodes, seed) if intervals and spec.n_seeds == 1 and n_eps >= 2 else {}
+        )
+        for cond in ran:
+            pooled = [e for b in spec.blocks for e in episodes[(b, cond)]]
+            summary = summarize(pooled)
+            k = int(sum(e.metrics["success"] for e in pooled))
+            low, high = _wilson(k, len(pooled))
+            row: dict[str, Any] = {
+                "agent": spec.name,
+                "condition": cond,
+                "kind": spec.kind,
+                "seeds": spec.n_seeds,
+                "successes": k,
+                "success_low": low,
+                "success_high": high,
+                **summary,
+            }
+            for key, est in {**seed_stats.get(cond, {}), **episode_ci.get(cond, {})}.items():
+                row[key] = est
+            rows.append(row)
+    return rows
+
+
+def _seed_aggregates(
+    spec: AgentSpec, conditions: Sequence[str], episodes: Mapping[tuple[str, str], list[Episode]], seed: int
+) -> dict[str, dict[str, float]]:
+    """Per condition: IQM and mean of SEED_METRICS over the agent's seeds, episodes as strata (one
+    stratified bootstrap for every condition and metric: stats.aggregate_batch)."""
+    from pivot_gym.agents.stats import aggregate_batch
+
+    blocks = list(spec.blocks)
+    cube = np.array(
+        [[[[e.metrics[m] for m in SEED_METRICS] for e in episodes[(b, c)]] for c in conditions] for b in blocks]
+    )  # (seeds, conditions, episodes, metrics)
+    s, nc, ne, nm = cube.shape
+    scores = cube.transpose(0, 2, 1, 3).reshape(s, ne, nc * nm)
+    results = aggregate_batch(scores, seed=seed)
+    out: dict[str, dict[str, float]] = {}
+    for ci, cond in enumerate(conditions):
+        row: dict[str, float] = {}
+        for mi, metric in enumerate(SEED_METRICS):
+            est = results[ci * nm + mi]
+            for stat in ("iqm", "mean"):
+                e = est[stat]
+                row[f"{metric}_seed_{stat}"], row[f"{metric}_seed_{stat}_low"], row[f"{metric}_seed_{stat}_high"] = (
+                    e.point,
+                    e.low,
+                    e.high,
+                )
+        out[cond] = row
+    return out
+
+
+def _episode_intervals(
+    spec: AgentSpec, conditions: Sequence[str], episodes: Mapping[tuple[str, str], list[Episode]], seed: int
+) -> dict[str, dict[str, float]]:
+    """Per condition: the RMS error's mean with a bootstrap interval over its episodes (one seed, or
+    a scripted agent: the episodes are the only sample)."""
+    from pivot_gym.agents.stats import aggregate_batch
+
+    (block,) = spec.blocks
+    scores = np.array([[e.metrics["rms_error_deg"] for e in episodes[(block, c)]] for c in conditions]).T
+    results = aggregate_batch(scores[:, None, :], seed=seed)
+    return {
+        c: {
+            "rms_error_deg_episode_mean_low": r["mean"].low,
+            "rms_error_deg_episode_mean_high": r["mean"].high,
+        }
+        for c, r in zip(conditions, results, strict=True)
+    }
+
+
+def _per_episode(spec: AgentSpec, conditions: Sequence[str], episodes: Mapping, metric: str) -> np.ndarray:
+    """(seeds, all episodes of ``conditions``) values of ``metric``."""
+    return np.array([[e.metrics[metric] for c in conditions for e in episodes[(b, c)]] for b in spec.blocks])
+
+
+def _improvement(
+    specs: Sequence[AgentSpec],
+    conditions: Sequence[str],
+    episodes: Mapping[tuple[str, str], list[Episode]],
+    seed: int,
+) -> dict[str, dict[str, dict[str, float]]]:
+    """Probability of improvement of each learned agent over BASELINE, per episode of the suite,
+    on RMS error (lower is better) and on success: ``{agent: {"rms": ..., "success": ...}}``."""
+    from pivot_gym.agents.stats import probability_of_improvement
+
+    base = next((s for s in specs if s.name == BASELINE and s.kind == "baseline"), None)
+    if base is None:
+        return {}
+    out = {}
+    for spec in specs:
+        if spec.kind != "learned":
+            continue
+        ran = [c for c in conditions if all((b, c) in episodes for b in (*spec.blocks, *base.blocks))]
+        if not ran:
+            continue
+        res = {}
+        for key, metric, higher in (("rms", "rms_error_deg", False), ("success", "success", True)):
+            x = _per_episode(spec, ran, episodes, metric)
+            y = _per_episode(base, ran, episodes, metric)
+            res[key] = probability_of_improvement(x, y, higher_is_better=higher, seed=seed).as_dict()
+        out[spec.name] = res
+    return out
+
+
+def passes(row: Mapping[str, Any]) -> bool:
+    """The issue's bar on one condition: success >= 95 % with its Wilson lower end >= 90 %."""
+    return bool(row["success_mean"] >= TARGETS["success"] and row["success_low"] >= TARGETS["success_low"])
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.0f}"
+
+
+def _pts(x: float) -> str:
+    """A shortfall in percentage points, one decimal (0.0 where the bar is met)."""
+    return f"{100 * max(0.0, x):.1f}"
+
+
+def _ci(point: float, low: float, high: float, digits: int = 3, scale: float = 1.0) -> str:
+    return f"{scale * point:.{digits}f} [{scale * low:.{digits}f}, {scale * high:.{digits}f}]"
+
+
+def summary_rows(
+    rows: Sequence[Mapping[str, Any]], poi: Mapping[str, Mapping[str, Mapping[str, float]]] | None = None
+) -> list[dict[str, Any]]:
+    """One row per agent (in the order of ``rows``): conditions passed (:func:`passes`), the worst
+    condition's success with its Wilson interval, the conditions where its RMS error is below
+    BASELINE's (the baseline's own row compares with itself: none), nominal success and RMS, the
+    probabilities of improvement, and what the targets miss by (``gap``)."""
+    poi = poi or {}
+    base = {r["condition"]: r["rms_error_deg_mean"] for r in rows if r["agent"] == BASELINE and r["kind"] == "baseline"}
+    agents: list[str] = []
+    for r in rows:
+        if r["agent"] not in agents:
+            agents.append(r["agent"])
+    out = []
+    for agent in agents:
+        mine = [r for r in rows if r["agent"] == agent]
+        n = len(mine)
+        passed = [r for r in mine if passes(r)]
+        worst = min(mine, key=lambda r: (r["success_mean"], r["success_low"], list(SUITE).index(r["condition"])))
+        compared = [r for r in mine if r["condition"] in base]
+        below = [r for r in compared if r["agent"] != BASELINE and r["rms_error_deg_mean"] < base[r["condition"]]]
+        nominal = next((r for r in mine if r["condition"] == "nominal"), None)
+        gaps = []
+        failed = [r for r in mine if not passes(r)]
+        if failed:
+            rate = max(failed, key=lambda r: TARGETS["success"] - r["success_mean"])
+            low = max(failed, key=lambda r: TARGETS["success_low"] - r["success_low"])
+            gaps.append(
+                f"success bar missed on {len(failed)}/{n} ({', '.join(r['condition'] for r in failed)}): rate up to "
+                f"{_pts(TARGETS['success'] - rate['success_mean'])} pts below {_pct(TARGETS['success'])} % "
+                f"({rate['condition']}), lower end up to {_pts(TARGETS['success_low'] - low['success_low'])} pts below "
+                f"{_pct(TARGETS['success_low'])} % ({low['condition']})"
+            )
+        if compared and agent != BASELINE:
+            frac = len(below) / len(compared)
+            if frac < TARGETS["rms_fraction"]:
+                need = math.ceil(TARGETS["rms_fraction"] * len(compared) - 1e-9) - len(below)
+                gaps.append(
+                    f"RMS below {BASELINE} on {_pct(frac)} % of conditions, {_pts(TARGETS['rms_fraction'] - frac)} pts "
+                    f"({need} condition{'s' if need != 1 else ''}) short of {_pct(TARGETS['rms_fraction'])} %"
+                )
+        p = poi.get(agent, {})
+        out.append(
+            {
+                "agent": agent,
+                "kind": mine[0]["kind"],
+                "seeds": mine[0]["seeds"],
+                "conditions": n,
+                "passed": len(passed),
+                "worst_condition": worst["condition"],
+                "worst_success": worst["success_mean"],
+                "worst_success_low": worst["success_low"],
+                "worst_success_high": worst["success_high"],
+                "rms_below_baseline": len(below) if agent != BASELINE else None,
+                "rms_compared": len(compared) if agent != BASELINE else None,
+                "nominal_success": None if nominal is None else nominal["success_mean"],
+                "nominal_success_low": None if nominal is None else nominal["success_low"],
+                "nominal_success_high": None if nominal is None else nominal["success_high"],
+                "nominal_rms_error_deg": None if nominal is None else nominal["rms_error_deg_mean"],
+                "poi_rms": p.get("rms"),
+                "poi_success": p.get("success"),
+                "gap": "; ".join(gaps) if gaps else "meets the targets",
+            }
+        )
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Tables
+
+
+def _summary_table(summary: Sequence[Mapping[str, Any]]) -> str:
+    def poi(e: Mapping[str, float] | None, seeds: int) -> str:
+        if e is None:
+            return ""
+        return _ci(e["point"], e["low"], e["high"], 2) if seeds > 1 else f"{e['point']:.2f} (1 seed)"
+
+    table = [
+        {
+            "agent": s["agent"],
+            "seeds": s["seeds"],
+            "passed": f"{s['passed']}/{s['conditions']}",
+            "worst condition: success [%]": f"{s['worst_condition']}: {_pct(s['worst_success'])} "
+            f"[{_pct(s['worst_success_low'])}, {_pct(s['worst_success_high'])}]",
+            f"RMS < {BASELINE}": "" if s["rms_compared"] is None else f"{s['rms_below_baseline']}/{s['rms_compared']}",
+            "nominal success [%]": ""
+            if s["nominal_success"] is None
+            else f"{_pct(s['nominal_success'])} [{_pct(s['nominal_success_low'])}, {_pct(s['nominal_success_high'])}]",
+            "nominal RMS [deg]": "" if s["nominal_rms_error_deg"] is None else s["nominal_rms_error_deg"],
+            "P(RMS better)": poi(s["poi_rms"], s["seeds"]),
+            "P(success better)": poi(s["poi_success"], s["seeds"]),
+            "target gap": s["gap"],
+        }
+        for s in summary
+    ]
+    return markdown_table(table)
+
+
+def _cell(row: Mapping[str, Any], key: str) -> str:
+    mean, std = row[f"{key}_mean"], row[f"{key}_std"]
     digits = 1 if key in ("return", "mean_force_N", "peak_force_N") else 3
     return f"{mean:.{digits}f} ± {std:.{digits}f}"
 
 
+def _rms_cell(row: Mapping[str, Any]) -> str:
+    if "rms_error_deg_seed_mean_low" in row:
+        return _ci(row["rms_error_deg_mean"], row["rms_error_deg_seed_mean_low"], row["rms_error_deg_seed_mean_high"])
+    if "rms_error_deg_episode_mean_low" in row:
+        return _ci(
+            row["rms_error_deg_mean"], row["rms_error_deg_episode_mean_low"], row["rms_error_deg_episode_mean_high"]
+        )
+    return f"{row['rms_error_deg_mean']:.3f}"
+
+
+def _full_table(rows: Sequence[Mapping[str, Any]]) -> str:
+    others = [m for m in TABLE_METRICS if m not in ("success", "rms_error_deg")]
+    table = []
+    for r in rows:
+        iqm = (
+            _ci(r["rms_error_deg_seed_iqm"], r["rms_error_deg_seed_iqm_low"], r["rms_error_deg_seed_iqm_high"])
+            if "rms_error_deg_seed_iqm" in r
+            else ""
+        )
+        table.append(
+            {
+                "condition": r["condition"],
+                "agent": r["agent"],
+                "seeds": r["seeds"],
+                "success [%] [95 % CI]": f"{_pct(r['success_mean'])} [{_pct(r['success_low'])}, "
+                f"{_pct(r['success_high'])}]" + ("" if passes(r) else " ✗"),
+                "RMS error [deg] mean [95 % CI]": _rms_cell(r),
+                "RMS IQM over seeds [95 % CI]": iqm,
+                **{METRICS[m].label: _cell(r, m) for m in others},
+            }
+        )
+    return markdown_table(table)
+
+
+def _header(
+    n_episodes: int, seed: int, conditions: Sequence[str], design: Sequence[str], specs: Sequence[AgentSpec]
+) -> str:
+    design_names = [s.name for s in specs if s.kind == "design-rate"]
+    lines = [
+        f"Benchmark: {n_episodes} episodes per condition and training seed, seed {seed}; every agent and seed on "
+        "the same episodes. Learned agents and baselines act every 10 ms (PivotEnv-v0's period)"
+        + (
+            f"; {', '.join(f'`{n}`' for n in design_names)} every {_RATE_LABEL} s plant step over the same "
+            f"{EPISODE_TIME:g} s, **on {', '.join(design) or 'no condition'} only** (their cost: docs/benchmark.md)"
+            if design_names
+            else ""
+        )
+        + ".",
+        "",
+        f"Success: rate over all episodes of all seeds with its Wilson 95 % interval; passed = success >= "
+        f"{_pct(TARGETS['success'])} % with lower end >= {_pct(TARGETS['success_low'])} % (✗: missed). RMS error: "
+        "mean with a stratified-bootstrap 95 % interval over training seeds (agents of several seeds, with the "
+        "IQM), over episodes otherwise. P(... better): probability of improvement over "
+        f"`{BASELINE}` (10 ms) per episode of the suite, with its bootstrap interval over seeds. Target for the "
+        f"robust agents: pass every condition and RMS below `{BASELINE}`'s on >= {_pct(TARGETS['rms_fraction'])} % "
+        "of them; `target gap` says by how much each agent misses them.",
+        "",
+        *(f"- `{c}`: {SUITE[c].description}" for c in conditions),
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _provenance_line(record: Mapping[str, Any]) -> str:
+    policies = ", ".join(
+        f"{name}: {entry['path']} ({entry['sha256'][:12]})" for name, entry in record["policies"].items()
+    )
+    libs = ", ".join(f"{k} {v}" for k, v in record["libraries"].items() if v)
+    commit = record["git_commit"] or "none"
+    dirty = " (uncommitted changes)" if record["git_dirty"] else ""
+    return (
+        f"Provenance: pivot-gym {record['pivot_gym']}, commit {commit}{dirty}; Python {record['python']}, {libs}; "
+        f"CPU {record['cpu']} ({record['cpu_count']} cores); policies: {policies or 'none'} "
+        "(SHA-256 prefixes; full hashes in benchmark.json)."
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# The command
+
+
 def run_benchmark(
     agents: Sequence[str] = DEFAULT_AGENTS,
-    conditions: Sequence[str] = tuple(CONDITIONS),
+    conditions: Sequence[str] = DEFAULT_CONDITIONS,
     n_episodes: int = DEFAULT_EPISODES,
     seed: int = 0,
     out_dir: Path = Path("results/benchmark"),
     policies: Mapping[str, Path] | None = None,
     plots: bool = True,
-    env_kwargs: Mapping[str, Any] | None = None,
     trust: bool = False,
+    design_conditions: Sequence[str] = DESIGN_RATE_CONDITIONS,
+    intervals: bool = True,
+    workers: int = 1,
 ) -> dict[str, Any]:
-    """Evaluate ``agents`` x ``conditions``; write benchmark.{md,csv,json}, episodes.csv, PNGs.
-
-    The files are written into a fresh folder beside ``out_dir`` that then replaces it, so
-    ``out_dir`` always holds one complete result set (never tables of one run and plots of another).
-    """
-    unknown = [c for c in conditions if c not in CONDITIONS]
-    if unknown:
-        raise ValueError(f"unknown condition(s) {unknown}; choose from {list(CONDITIONS)}")
+    """Evaluate ``agents`` on ``conditions`` (suite names; "default", "all" expand); write
+    benchmark.{md,csv,json}, episodes.csv and the PNGs into a fresh folder that then replaces
+    ``out_dir`` (which so always holds one complete result set). Design-rate agents run on
+    ``design_conditions`` (those of ``conditions``) only. ``intervals=False`` skips the bootstrap
+    (no rliable needed; Wilson intervals stay). ``workers``: processes for the episodes (the
+    command uses 2; the files are the same for any number)."""
+    conditions = resolve_conditions(conditions)
+    design = [c for c in resolve_conditions(design_conditions) if c in conditions]
     if n_episodes < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
     if policies is None:
@@ -134,108 +745,118 @@ def run_benchmark(
             f"{out_dir} holds files the benchmark did not write ({', '.join(foreign)}); it replaces the folder "
             "whole, so choose another --out"
         )
-    factories = agent_factories(agents, policies, trust)
-    start = time.perf_counter()
-    episodes: dict[tuple[str, str], list[Episode]] = {}
-    rows, episode_rows = [], []
-    summaries: list[tuple[str, str, dict[str, float]]] = []  # (condition, agent, summary), as rows
-    for cond in conditions:
-        for name, factory in factories.items():
-            eps = evaluate(factory, CONDITIONS[cond], n_episodes, seed=seed, env_kwargs=env_kwargs)
-            episodes[(name, cond)] = eps
-            summary = summarize(eps)
-            rows.append({"agent": name, "condition": cond, **summary})
-            summaries.append((cond, name, summary))
-            for e in eps:
-                episode_rows.append(
-                    {
-                        "agent": name,
-                        "condition": cond,
-                        "episode": e.index,
-                        "seed": e.seed,
-                        "mu_tors": e.mu_tors,
-                        "theta_0_deg": e.theta_0 / DEG,
-                        "theta_goal_deg": e.theta_goal / DEG,
-                        **e.metrics,
-                    }
-                )
-    elapsed = time.perf_counter() - start
-    table_rows = [
-        {
-            "condition": cond,
-            "agent": name,
-            **{METRICS[key].label: _cell(summary, key) for key in TABLE_METRICS},
-        }
-        for cond, name, summary in summaries
-    ]
-    header = (
-        f"Benchmark: {n_episodes} episodes per condition, seed {seed}, PivotEnv-v0 at its control period; "
-        "mean ± std over episodes.\n\n"
-        + "\n".join(f"- `{c}`: {CONDITIONS[c].description}" for c in conditions)
-        + "\n\n"
+    specs = _specs(agents, policies, trust)
+    from pivot_gym.agents.provenance import provenance
+
+    record = provenance(
+        {block: d for s in specs for block, d in zip(s.blocks, s.policy_dirs, strict=False)}, Path.cwd()
     )
+    start = time.perf_counter()
+    episodes = _run_all(specs, conditions, design, n_episodes, seed, workers, (agents, policies, trust))
+    elapsed_run = time.perf_counter() - start
+    rows = _stats(specs, conditions, episodes, seed, intervals)
+    poi = _improvement(specs, conditions, episodes, seed) if intervals else {}
+    summary = summary_rows(rows, poi)
     markdown = (
-        header
-        + markdown_table(table_rows, ["condition", "agent", *[METRICS[key].label for key in TABLE_METRICS]])
+        _header(n_episodes, seed, conditions, design, specs)
+        + "\n## Summary\n\n"
+        + _summary_table(summary)
+        + "\n\n## Per condition\n\n"
+        + _full_table(rows)
+        + "\n\n"
+        + _provenance_line(record)
         + "\n"
     )
-    with replaced_folder(Path(out_dir)) as fresh:
-        _write_results(fresh, markdown, rows, episode_rows, n_episodes, seed, conditions, factories, policies)
-        if plots:
-            _plot(episodes, list(factories), list(conditions), fresh)
-    return {"rows": rows, "markdown": markdown, "episodes": episodes, "elapsed_s": elapsed}
-
-
-def _write_results(
-    out_dir: Path,
-    markdown: str,
-    rows: list[dict[str, Any]],
-    episode_rows: list[dict[str, Any]],
-    n_episodes: int,
-    seed: int,
-    conditions: Sequence[str],
-    factories: Mapping[str, AgentFactory],
-    policies: Mapping[str, Path],
-) -> None:
-    write_text(out_dir / "benchmark.md", markdown)
-    write_csv(out_dir / "benchmark.csv", rows)
-    write_csv(out_dir / "episodes.csv", episode_rows)
-    write_json(
-        out_dir / "benchmark.json",
+    episode_rows = [
         {
-            "n_episodes": n_episodes,
-            "seed": seed,
-            "conditions": {c: CONDITIONS[c].description for c in conditions},
-            "agents": list(factories),
-            # Only the policies that were benchmarked, each under the name its rows carry.
-            "policies": {k: str(v) for k, v in policies.items() if k in factories},
-            "summary": rows,
-        },
-    )
+            "agent": spec.name,
+            "seed_folder": block,
+            "condition": cond,
+            "episode": e.index,
+            "seed": e.seed,
+            "mu_tors": e.mu_tors,
+            "theta_0_deg": e.theta_0 / DEG,
+            "theta_goal_deg": e.theta_goal / DEG,
+            **e.metrics,
+        }
+        for spec in specs
+        for cond in conditions
+        for block in spec.blocks
+        for e in episodes.get((block, cond), [])
+    ]
+    with replaced_folder(Path(out_dir)) as fresh:
+        write_text(fresh / "benchmark.md", markdown)
+        write_csv(fresh / "benchmark.csv", rows)
+        write_csv(fresh / "episodes.csv", episode_rows)
+        write_json(
+            fresh / "benchmark.json",
+            {
+                "n_episodes": n_episodes,
+                "seed": seed,
+                "conditions": {c: SUITE[c].description for c in conditions},
+                "condition_env_kwargs": {c: _jsonable(SUITE[c].env_kwargs) for c in conditions},
+                "design_rate": {"control_period_s": DESIGN_RATE, "conditions": design},
+                "agents": [s.name for s in specs],
+                "seeds": {s.name: list(s.blocks) for s in specs},
+                "targets": TARGETS,
+                "baseline": BASELINE,
+                "provenance": record,
+                "summary": summary,
+                "rows": rows,
+                "probability_of_improvement": poi,
+            },
+        )
+        if plots:
+            _plot(episodes, specs, conditions, rows, fresh, seed, intervals)
+    elapsed = time.perf_counter() - start
+    return {
+        "rows": rows,
+        "summary": summary,
+        "markdown": markdown,
+        "episodes": episodes,
+        "elapsed_s": elapsed,
+        "elapsed_run_s": elapsed_run,
+    }
 
 
-def _plot(episodes: dict, agents: list[str], conditions: list[str], out: Path) -> None:
-    import matplotlib
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (tuple, list)):
+        return [_jsonable(v) for v in value]
+    return value
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    def save(fig, name: str) -> None:
+# ---------------------------------------------------------------------------------------------
+# Plots
+
+
+def _plot(
+    episodes: Mapping[tuple[str, str], list[Episode]],
+    specs: Sequence[AgentSpec],
+    conditions: Sequence[str],
+    rows: Sequence[Mapping[str, Any]],
+    out: Path,
+    seed: int,
+    intervals: bool,
+) -> None:
+    from matplotlib.figure import Figure
+
+    def save(fig: Any, name: str) -> None:
         atomic_write(out / name, lambda tmp: fig.savefig(tmp, dpi=100, format="png"))
-        plt.close(fig)
 
+    first = {s.name: next(iter(s.blocks)) for s in specs}  # the first seed of each agent
     for cond, label in (("nominal", "nominal"), ("low", "hard")):
-        if cond not in conditions:
+        drawn = [s.name for s in specs if (first[s.name], cond) in episodes]
+        if not drawn:
             continue
-        fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
-        ref_drawn = False
-        for name in agents:
-            e = episodes[(name, cond)][0]
-            s = e.series
-            if not ref_drawn:
-                a1.plot(s["t"], s["theta_ref"] / DEG, "k--", lw=1, label="reference")
-                a1.axhline(e.theta_goal / DEG, color="k", lw=0.6, ls=":")
-                ref_drawn = True
+        fig = Figure(figsize=(9, 6.5))
+        a1, a2 = fig.subplots(2, 1, sharex=True)
+        e0 = episodes[(first[drawn[0]], cond)][0]
+        a1.plot(e0.series["t"], e0.series["theta_ref"] / DEG, "k--", lw=1, label="reference")
+        a1.axhline(e0.theta_goal / DEG, color="k", lw=0.6, ls=":")
+        for name in drawn:
+            s = episodes[(first[name], cond)][0].series
             a1.plot(s["t"], s["theta"] / DEG, lw=1.2, label=name)
             a2.plot(s["t"][1:], s["force"], lw=1.0, label=name)
         a1.set_ylabel("theta [deg]")
@@ -244,53 +865,197 @@ def _plot(episodes: dict, agents: list[str], conditions: list[str], out: Path) -
         for a in (a1, a2):
             a.grid(True, alpha=0.3)
         a1.legend(fontsize=7, ncol=3)
-        e0 = episodes[(agents[0], cond)][0]
         a1.set_title(
             f"{label} episode ({cond}): mu_tors = {e0.mu_tors:.3e}, "
-            f"{e0.theta_0 / DEG:.1f} -> {e0.theta_goal / DEG:.1f} deg",
+            f"{e0.theta_0 / DEG:.1f} -> {e0.theta_goal / DEG:.1f} deg (first seed of each agent)",
             fontsize=9,
         )
         fig.tight_layout()
         save(fig, f"trajectories_{label}.png")
+    mu_family = [c for c in conditions if SUITE[c].family == "mu_tors"]
+    if mu_family:
+        _plot_mu(episodes, specs, mu_family, save)
+    _plot_grid(rows, conditions, "success", save)
+    _plot_grid(rows, conditions, "rms", save)
+    if intervals:
+        _plot_profiles(specs, conditions, episodes, rows, seed, out)
 
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+
+def _plot_mu(episodes: Mapping, specs: Sequence[AgentSpec], conditions: Sequence[str], save: Any) -> None:
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(13, 3.8))
+    axes = fig.subplots(1, 3)
     keys = ("success", "rms_error_deg", "slip_mm")
-    for name in agents:
-        # One point per fixed-mu_tors condition; randomized episodes binned in 5 equal bins.
+    for spec in specs:
+        # One point per fixed-mu_tors condition; randomized episodes binned in 5 equal bins; all seeds.
         groups: dict[float, list] = {}
         for cond in conditions:
-            eps = episodes[(name, cond)]
-            mu_tors = CONDITIONS[cond].mu_tors
+            if not all((b, cond) in episodes for b in spec.blocks):
+                continue
+            eps = [e for b in spec.blocks for e in episodes[(b, cond)]]
+            mu_tors = SUITE[cond].mu_tors
             if isinstance(mu_tors, tuple):
-                lo, hi = mu_tors
-                edges = np.linspace(lo, hi, 6)
+                edges = np.linspace(mu_tors[0], mu_tors[1], 6)
                 for e in eps:
                     b = min(int(np.searchsorted(edges, e.mu_tors, side="right")) - 1, 4)
                     groups.setdefault(0.5 * (edges[b] + edges[b + 1]), []).append(e)
             else:
                 groups.setdefault(float(mu_tors), []).extend(eps)
         mus = sorted(groups)
+        if not mus:
+            continue
         for ax, key in zip(axes, keys, strict=True):
             means = [np.mean([e.metrics[key] for e in groups[m]]) for m in mus]
-            ax.plot(np.array(mus) * 1e3, means, "o-", ms=3, lw=1, label=name)
+            ax.plot(np.array(mus) * 1e3, means, "o-", ms=3, lw=1, label=spec.name)
+    training = SUITE["randomized"].mu_tors
+    assert isinstance(training, tuple)
     for ax, title in zip(axes, ("success rate", "RMS tracking error [deg]", "slip [mm]"), strict=True):
         ax.set_xlabel("mu_tors [1e-3 m N^-0.3]")
         ax.set_title(title, fontsize=9)
         ax.grid(True, alpha=0.3)
-        ax.axvspan(*(1e3 * np.asarray(CONDITIONS["randomized"].mu_tors)), color="0.9", zorder=0)  # training range
+        ax.axvspan(1e3 * training[0], 1e3 * training[1], color="0.9", zorder=0)  # training range
     axes[1].set_yscale("log")
     axes[0].legend(fontsize=7)
     fig.tight_layout()
     save(fig, "metrics_vs_mu_tors.png")
 
 
-DESCRIPTION = """\
-Every agent on the same seeded episodes under several mu_tors conditions: a Markdown table (printed
-and saved as benchmark.md), benchmark.csv, benchmark.json, episodes.csv and PNG plots in --out.
+def _plot_grid(rows: Sequence[Mapping[str, Any]], conditions: Sequence[str], what: str, save: Any) -> None:
+    """One small panel per condition, each agent a point with its interval bar: success with its
+    Wilson interval, or the RMS error's mean with its bootstrap interval."""
+    from matplotlib.figure import Figure
 
-Agents: the shipped PPO and SAC policies (or --policy NAME=RUN_DIR for your own) and the scripted
-baselines: adaptive (thesis section 4.1), model-free (4.2), model-free without reference (4.18),
-constant force, and the privileged adaptive-oracle (handed the true mu_tors)."""
+    agents: list[str] = []
+    for r in rows:
+        if r["agent"] not in agents:
+            agents.append(r["agent"])
+    cols = 4
+    nrows = math.ceil(len(conditions) / cols)
+    height = (0.22 * len(agents) + 0.6) * nrows + 0.6
+    fig = Figure(figsize=(3.2 * cols + 1.4, height))
+    axes = fig.subplots(nrows, cols, squeeze=False, sharey=True).ravel()
+    ys = {a: len(agents) - 1 - i for i, a in enumerate(agents)}
+    for ax, cond in zip(axes, conditions, strict=False):
+        for r in rows:
+            if r["condition"] != cond:
+                continue
+            if what == "success":
+                p, lo, hi = 100 * r["success_mean"], 100 * r["success_low"], 100 * r["success_high"]
+            else:
+                p = r["rms_error_deg_mean"]
+                lo = r.get("rms_error_deg_seed_mean_low", r.get("rms_error_deg_episode_mean_low", p))
+                hi = r.get("rms_error_deg_seed_mean_high", r.get("rms_error_deg_episode_mean_high", p))
+            y = ys[r["agent"]]
+            color = f"C{agents.index(r['agent']) % 10}"
+            ax.plot([lo, hi], [y, y], color=color, lw=5, alpha=0.5, solid_capstyle="butt")
+            ax.plot([p], [y], "|", color="k", ms=9, mew=1.5)
+        ax.set_title(cond, fontsize=9)
+        ax.grid(True, axis="x", alpha=0.3)
+        ax.tick_params(labelsize=7)
+        if what == "success":
+            ax.axvline(100 * TARGETS["success"], color="0.4", ls="--", lw=0.8)
+            ax.set_xlim(-3, 103)
+        else:
+            ax.set_xscale("log")
+    axes[0].set_yticks(list(ys.values()), list(ys))
+    axes[0].set_ylim(-0.7, len(agents) - 0.3)
+    for ax in axes[len(conditions) :]:
+        ax.set_visible(False)
+    fig.suptitle(
+        "success [%], Wilson 95 % interval (dashed: 95 %)"
+        if what == "success"
+        else "RMS tracking error [deg], mean with bootstrap 95 % interval",
+        fontsize=10,
+    )
+    # Fixed margins (tight_layout measures every tick label: seconds for a grid this size).
+    fig.subplots_adjust(
+        left=1.4 / (3.2 * cols + 1.4),
+        right=0.98,
+        bottom=0.4 / height,
+        top=1 - 0.5 / height,
+        wspace=0.15,
+        hspace=0.6 * nrows / height * 2,
+    )
+    save(fig, "success_by_condition.png" if what == "success" else "rms_by_condition.png")
+
+
+def _plot_profiles(
+    specs: Sequence[AgentSpec],
+    conditions: Sequence[str],
+    episodes: Mapping[tuple[str, str], list[Episode]],
+    rows: Sequence[Mapping[str, Any]],
+    seed: int,
+    out: Path,
+) -> None:
+    """Performance profiles across the suite (agents that ran every condition): RMS error over
+    BASELINE's per condition (tau = 1: as good as it) and the success rate, per (seed, condition)."""
+    from pivot_gym.agents.stats import (
+        performance_profile,
+        plot_performance_profiles,
+        ratio_to_baseline,
+    )
+
+    full = [s for s in specs if all((b, c) in episodes for b in s.blocks for c in conditions)]
+    if not full:
+        return
+
+    def per_seed(spec: AgentSpec, metric: str) -> np.ndarray:
+        return np.array(
+            [[np.mean([e.metrics[metric] for e in episodes[(b, c)]]) for c in conditions] for b in spec.blocks]
+        )
+
+    success = {s.name: per_seed(s, "success") for s in full}
+    profiles = performance_profile(success, np.linspace(0.0, 1.0, 101), seed=seed)
+    plot_performance_profiles(
+        profiles,
+        out / "profile_success.png",
+        xlabel="success rate tau (per seed and condition)",
+        title="performance profile across the suite: success",
+        mark_tau=TARGETS["success"],
+    )
+    base = next((s for s in full if s.name == BASELINE and s.kind == "baseline"), None)
+    if base is None:
+        return
+    b = per_seed(base, "rms_error_deg")[0]
+    if not np.all(b > 0):
+        return
+    ratios = {s.name: ratio_to_baseline(per_seed(s, "rms_error_deg"), b) for s in full}
+    rms_profiles = performance_profile(ratios, np.logspace(-1.5, 1.5, 121), higher_is_better=False, seed=seed)
+    plot_performance_profiles(
+        rms_profiles,
+        out / "profile_rms.png",
+        xlabel=f"RMS error / {BASELINE}'s (10 ms), per seed and condition",
+        title="performance profile across the suite: RMS tracking error",
+        mark_tau=1.0,
+        log_x=True,
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# CLI
+
+
+def _description() -> str:
+    lines = [
+        "Every agent on the same seeded episodes of the robustness suite, with interval estimates: a Markdown",
+        "summary and per-condition table (printed and saved as benchmark.md), benchmark.csv, benchmark.json",
+        "(with the provenance record), episodes.csv and PNG plots in --out.",
+        "",
+        "Agents: the shipped learned policies (ppo, sac; robust-ppo, robust-sac with several training seeds,",
+        "when shipped) or --policy NAME=DIR; the scripted baselines: adaptive (thesis section 4.1),",
+        "model-free (4.2), model-free without reference (4.18), constant force, the privileged",
+        "adaptive-oracle (handed the true mu_tors); and "
+        + ", ".join(DESIGN_RATE_AGENTS)
+        + f" (every {_RATE_LABEL} s plant step, on",
+        f"{', '.join(DESIGN_RATE_CONDITIONS)} by default: --design-rate-conditions).",
+        "",
+        "Conditions (--conditions NAME..., 'default' = all but " + ", ".join(OPT_IN) + ", 'all' = every one):",
+    ]
+    for c in SUITE.values():
+        tag = " [opt-in]" if c.name in OPT_IN else ""
+        lines.append(f"  {c.name}{tag}: {c.description}")
+    return "\n".join(lines)
 
 
 class _Formatter(HelpFormatter, argparse.RawDescriptionHelpFormatter):
@@ -298,26 +1063,43 @@ class _Formatter(HelpFormatter, argparse.RawDescriptionHelpFormatter):
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="pivot-gym benchmark", description=DESCRIPTION, formatter_class=_Formatter)
-    parser.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="episodes per condition")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the episodes (the same for every agent)")
+    # Idle OpenMP threads (numba's parallel plant kernel) sleep instead of spinning on the cores the
+    # single-threaded run needs (3-7x faster on 2 busy cores; docs/benchmark.md). Read when the OpenMP
+    # runtime loads, so it applies when the command runs in a fresh process, as `pivot-gym benchmark`.
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    design_default = list(DESIGN_RATE_CONDITIONS)
+    parser = argparse.ArgumentParser(prog="pivot-gym benchmark", description=_description(), formatter_class=_Formatter)
+    parser.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="episodes per condition and seed")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the episodes and the bootstrap")
     parser.add_argument("--out", type=Path, default=Path("results/benchmark"), help="output folder")
+    all_agents = [*DEFAULT_AGENTS, *ROBUST_AGENTS, *DESIGN_RATE_AGENTS]
     parser.add_argument(
         "--agents",
         nargs="+",
-        default=list(DEFAULT_AGENTS),
+        default=all_agents,
         metavar="NAME",
-        help=f"agents, in table order; choices: {', '.join(DEFAULT_AGENTS)}, or a NAME given with --policy",
+        help=f"agents, in table order; choices: {', '.join(all_agents)}, or a NAME given with --policy "
+        "(learned agents without a policy are skipped)",
+    )
+    choices = [*SUITE, "default", "all"]
+    parser.add_argument(
+        "--conditions", nargs="+", default=["default"], choices=choices, metavar="NAME", help="conditions (see above)"
     )
     parser.add_argument(
-        "--conditions", nargs="+", default=list(CONDITIONS), choices=list(CONDITIONS), help="mu_tors conditions"
+        "--design-rate-conditions",
+        nargs="*",
+        default=design_default,
+        choices=choices,
+        metavar="NAME",
+        help=f"where {', '.join(DESIGN_RATE_AGENTS)} run (those also in --conditions); none: skip them",
     )
     parser.add_argument(
         "--policy",
         action="append",
         default=[],
-        metavar="NAME=RUN_DIR",
-        help="a trained run to include (repeatable); e.g. --policy myppo=runs/ppo_seed0",
+        metavar="NAME=DIR",
+        help="a learned agent to include (repeatable): a run folder, or a folder of seed run folders; "
+        "e.g. --policy myppo=runs/ppo (runs/ppo/seed0, seed1, ...)",
     )
     parser.add_argument(
         "--trust",
@@ -326,7 +1108,16 @@ def main(argv: list[str] | None = None) -> int:
         "the files, so only for files whose source you trust; the safe form (policy.pt + manifest.json) never needs it",
     )
     parser.add_argument("--no-plots", action="store_true", help="tables only (no matplotlib needed)")
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="processes for the episodes: 2 pays on an idle 2-core machine, not beside other load "
+        "(docs/benchmark.md); the files are the same for any number",
+    )
     args = parser.parse_args(argv)
+    if args.workers < 1:
+        parser.error(f"--workers must be >= 1, got {args.workers}")
     if args.episodes < 1:
         parser.error(f"--episodes must be >= 1, got {args.episodes}")
     policies = shipped_policies()
@@ -334,14 +1125,14 @@ def main(argv: list[str] | None = None) -> int:
     for spec in args.policy:
         name, sep, path = spec.partition("=")
         if not sep or not name or not path:
-            parser.error(f"--policy expects NAME=RUN_DIR, got {spec!r}")
-        if name in AGENT_NAMES:
+            parser.error(f"--policy expects NAME=DIR, got {spec!r}")
+        if name in AGENT_NAMES or name in DESIGN_RATE_AGENTS:
             parser.error(f"--policy {spec!r}: {name!r} is a built-in agent; give your policy another name")
         if name in given:
             parser.error(f"--policy: the name {name!r} is given twice")
         given[name] = Path(path)
     # Every name must be known before anything runs or is written.
-    known = [*DEFAULT_AGENTS, *(n for n in given if n not in DEFAULT_AGENTS)]
+    known = [*all_agents, *(n for n in given if n not in all_agents)]
     unknown = [a for a in args.agents if a not in known]
     if unknown:
         parser.error(
@@ -349,15 +1140,36 @@ def main(argv: list[str] | None = None) -> int:
         )
     policies.update(given)
     agents = list(args.agents) + [n for n in given if n not in args.agents]
-    missing = [a for a in agents if a not in AGENT_NAMES and a not in policies]
+    builtin = (*AGENT_NAMES, *DESIGN_RATE_AGENTS)
+    missing = [a for a in agents if a not in builtin and a not in policies]
     if missing:
-        print(f"note: no policy found for {missing} (looked in {PRETRAINED_DIR}); skipping them")
+        print(f"note: no policy found for {missing} (looked in {PRETRAINED_DIR.name}/); skipping them")
         agents = [a for a in agents if a not in missing]
     from pivot_gym.agents.artifacts import PolicyFileError
 
+    extra: dict[str, Any] = {}
+    if args.design_rate_conditions != design_default:
+        extra["design_conditions"] = args.design_rate_conditions
+    if args.workers != 1:
+        extra["workers"] = args.workers
+    try:
+        from pivot_gym.agents.stats import _rliable
+
+        _rliable()
+    except ImportError as exc:
+        print(f"note: {exc}; the tables get Wilson intervals only (no bootstrap, no probability of improvement)")
+        extra["intervals"] = False
     try:
         res = run_benchmark(
-            agents, args.conditions, args.episodes, args.seed, args.out, policies, not args.no_plots, trust=args.trust
+            agents,
+            args.conditions,
+            args.episodes,
+            args.seed,
+            args.out,
+            policies,
+            not args.no_plots,
+            trust=args.trust,
+            **extra,
         )
     except (PolicyFileError, FileNotFoundError) as exc:
         parser.error(f"--policy: {exc}")  # policies load before any episode runs or any file is written

@@ -181,7 +181,8 @@ def test_benchmark_on_a_tiny_episode_count_writes_a_well_formed_reproducible_tab
         "trajectories_nominal.png",
         "metrics_vs_mu_tors.png",
     } <= files
-    lines = (tmp_path / "b" / "benchmark.md").read_text().splitlines()
+    text = (tmp_path / "b" / "benchmark.md").read_text()
+    lines = text[text.index("## Per condition") :].splitlines()
     table = [ln for ln in lines if ln.startswith("|")]
     assert len(table) == 2 + len(agents) * 2  # header, rule, one row per agent and condition
     assert all(ln.count("|") == table[0].count("|") for ln in table)

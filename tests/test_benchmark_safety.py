@@ -69,7 +69,10 @@ def test_a_checkpoint_is_a_policy_and_the_record_names_what_ran(tmp_path, run):
     out = tmp_path / "bench"
     assert main([*FAST, "--agents", "mine", "--policy", f"mine={checkpoint}", "--no-plots", "--out", str(out)]) == 0
     record = json.loads((out / "benchmark.json").read_text())
-    assert record["agents"] == ["mine"] and record["policies"] == {"mine": str(checkpoint)}
+    assert record["agents"] == ["mine"] and record["seeds"] == {"mine": ["mine"]}
+    entry = record["provenance"]["policies"]["mine"]  # the checkpoint, by a relative name, with its hashes
+    assert not entry["path"].startswith("/") and entry["path"].endswith(checkpoint.name)
+    assert set(entry["files"]) == {p.name for p in checkpoint.iterdir() if p.is_file()}
 
 
 def test_a_pickled_policy_needs_trust(tmp_path, capsys, run):
