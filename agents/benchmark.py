@@ -128,9 +128,7 @@ def shipped_policies() -> dict[str, Path]:
     out = {}
     for name in (*ALGOS, *ROBUST_AGENTS):
         folder = PRETRAINED_DIR / name
-        if folder.is_dir() and (
-            _loadable(folder) or len(seed_folders(folder)) > 1 or _loadable(seed_folders(folder)[0])
-        ):
+        if folder.is_dir() and _loadable(seed_folders(folder)[0]):  # a run folder, or seed folders
             out[name] = folder
     return out
 
@@ -380,10 +378,6 @@ def _run_all(
 # Statistics
 
 
-def _wilson(k: int, n: int) -> tuple[float, float]:
-    return wilson_interval(k, n)
-
-
 def _stats(
     specs: Sequence[AgentSpec],
     conditions: Sequence[str],
@@ -409,7 +403,7 @@ def _stats(
             pooled = [e for b in spec.blocks for e in episodes[(b, cond)]]
             summary = summarize(pooled)
             k = int(sum(e.metrics["success"] for e in pooled))
-            low, high = _wilson(k, len(pooled))
+            low, high = wilson_interval(k, len(pooled))
             row: dict[str, Any] = {
                 "agent": spec.name,
                 "condition": cond,
@@ -973,7 +967,7 @@ def _plot_grid(rows: Sequence[Mapping[str, Any]], conditions: Sequence[str], wha
         left=1.4 / (3.2 * cols + 1.4),
         right=0.98,
         bottom=0.4 / height,
-        top=1 - 0.5 / height,
+        top=1 - 1.0 / height,
         wspace=0.15,
         hspace=0.6 * nrows / height * 2,
     )

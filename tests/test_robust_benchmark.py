@@ -223,3 +223,13 @@ def test_worker_processes_write_the_files_of_one_process(tmp_path):
     run_benchmark(agents, conditions, out_dir=tmp_path / "two", workers=2, **kwargs)
     for name in ("benchmark.md", "benchmark.csv", "benchmark.json", "episodes.csv"):
         assert (tmp_path / "one" / name).read_bytes() == (tmp_path / "two" / name).read_bytes(), name
+
+
+def test_shipped_agents_are_found_as_run_folders_or_seed_folders(tmp_path, monkeypatch, seeds_dir, trained_runs):  # noqa: F811
+    shutil.copytree(trained_runs["ppo"][0], tmp_path / "ppo", ignore=shutil.ignore_patterns("checkpoints"))
+    shutil.copytree(seeds_dir, tmp_path / "robust-ppo")
+    (tmp_path / "robust-sac").mkdir()  # not shipped yet: no seed folder in it
+    monkeypatch.setattr(benchmark, "PRETRAINED_DIR", tmp_path)
+    assert benchmark.shipped_policies() == {"ppo": tmp_path / "ppo", "robust-ppo": tmp_path / "robust-ppo"}
+    blocks = list(benchmark.agent_factories(["robust-ppo", "ppo"], benchmark.shipped_policies()))
+    assert blocks == ["robust-ppo/seed0", "robust-ppo/seed1", "ppo"]
