@@ -266,6 +266,42 @@ def _make_callbacks(
     return callbacks
 
 
+def _load_init(folder: Path, cfg: TrainConfig) -> dict[str, Any]:
+    """The policy to start from, checked against ``cfg`` before anything is built: same algorithm and network."""
+    from pivot_gym.agents.artifacts import MANIFEST_FILE, POLICY_FILE, PolicyFileError, load_trained, sha256
+    from pivot_gym.agents.provenance import portable_path
+
+    try:
+        agent = load_trained(folder)  # the safe form only: no unpickling of a file we did not write
+    except (PolicyFileError, FileNotFoundError) as exc:
+        raise ConfigError(f"init_from {folder}: {exc}") from None
+    manifest = json.loads((folder / MANIFEST_FILE).read_text())
+    if manifest.get("algo") != cfg.algo:
+        raise ConfigError(f"init_from {folder}: a {manifest.get('algo')} policy cannot start a {cfg.algo} run")
+    mine = (cfg.algo_kwargs.get("policy_kwargs") or {}).get("net_arch")
+    theirs = (manifest.get("policy_kwargs") or {}).get("net_arch")
+    if mine != theirs:
+        raise ConfigError(f"init_from {folder}: its net_arch {theirs!r} is not the config's {mine!r}")
+    record = {"path": portable_path(folder / POLICY_FILE, Path.cwd()), "sha256": sha256(folder / POLICY_FILE)}
+    return {"agent": agent, "record": record}
+
+
+def _start_from(model: Any, vec_norm: Any, init: dict[str, Any]) -> None:
+    """Copy the initial policy's weights into ``model`` and its observation statistics into ``vec_norm``."""
+    agent = init["agent"]
+    try:
+        model.policy.load_state_dict(agent.model.state_dict(), strict=True)
+    except RuntimeError as exc:  # a shape or key mismatch: name it rather than train a half-copied network
+        raise ConfigError(f"init_from: the policy does not fit this run's network ({exc})") from None
+    if agent.obs_mean is not None and vec_norm is not None and vec_norm.norm_obs:
+        vec_norm.obs_rms.mean = agent.obs_mean.copy()
+        vec_norm.obs_rms.var = agent.obs_var.copy()
+        # Kept as they are (weighted like 1e12 samples, so updates do not move them): the weights are tuned to
+        # these statistics, and letting them follow the new env's observations shifted the policy's inputs faster
+        # than fine-tuning adapted it (success on PivotEnvRealistic-v0 fell from 0.46 to 0.14 in 50k PPO steps).
+        vec_norm.obs_rms.count = 1e12
+
+
 def train(
     cfg: TrainConfig,
     out: Path,
@@ -282,6 +318,7 @@ def train(
     overwrite: bool = False,
     extra_callbacks: list | None = None,
     vec_env: str = "auto",
+    init_from: Path | None = None,
 ) -> dict[str, Any]:
     """Train into ``out`` and return the run's train_info (also written as JSON).
 
@@ -290,7 +327,9 @@ def train(
     SAC's replay buffer when the stop saved one) or ``overwrite``. Raises RunFolderError when the
     folder cannot be used and TrainingStopped / KeyboardInterrupt never: a stop is a status. ``vec_env`` is one
     of VEC_ENVS (default: the native vector env where the env id has one); ``threads`` is the torch and numba
-    thread budget (see _set_threads).
+    thread budget (see _set_threads). ``init_from`` (a run or policy folder in the safe form, e.g.
+    ``agents/pretrained/ppo``) starts a new run from that policy's weights and observation statistics instead
+    of a random network: a curriculum step, e.g. the ideal-sim policy fine-tuned on PivotEnvRealistic-v0.
     """
     import stable_baselines3 as sb3
     import torch
@@ -304,6 +343,12 @@ def train(
     out = Path(out)
     vec_env = resolve_vec_env(vec_env, cfg.env_id, bool(cfg.env_wrapper))
     record = config_record(cfg, seed)
+    init = None
+    if init_from is not None:
+        if resume:
+            raise ConfigError("init_from starts a new run; a resumed run continues from its own save")
+        init = _load_init(Path(init_from), cfg)
+        record["init_from"] = init["record"]
     if resume:
         prepare_run_folder(out, resume=True, overwrite=False)
         previous = check_same_run(out, record)
@@ -329,6 +374,8 @@ def train(
             tensorboard_log=str(out / "tb"),
             **cfg.build_algo_kwargs(),
         )
+        if init is not None:
+            _start_from(model, vec_norm, init)
     else:
         if (save.folder / NORM_FILE).exists():
             env = vec_norm = VecNormalize.load(str(save.folder / NORM_FILE), env)
@@ -354,6 +401,7 @@ def train(
         "algo_kwargs": dict(cfg.algo_kwargs),
         "normalize": cfg.normalize,
         "run_config": record,
+        **({"init_from": init["record"]} if init is not None else {}),
         "command": " ".join(["pivot-gym", "train", *sys.argv[2:]]) if sys.argv[1:2] == ["train"] else None,
         "versions": {
             "python": platform.python_version(),
@@ -461,6 +509,13 @@ def main(argv: list[str] | None = None) -> int:
         help="training envs: native PivotVectorEnv (auto: where the env id has one) or SB3's DummyVecEnv/SubprocVecEnv "
         "over gym.make (per-env wrappers)",
     )
+    parser.add_argument(
+        "--init-from",
+        type=Path,
+        default=None,
+        metavar="RUN_DIR",
+        help="start from this trained policy (safe form, e.g. agents/pretrained/ppo) instead of random weights",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("-v", "--verbose", type=int, default=0, choices=(0, 1, 2), help="SB3 verbosity")
     args = parser.parse_args(argv)
@@ -481,6 +536,7 @@ def main(argv: list[str] | None = None) -> int:
             resume=args.resume,
             overwrite=args.overwrite,
             vec_env=args.vec_env,
+            init_from=args.init_from,
         )
     except (ConfigError, RunFolderError) as exc:
         parser.error(str(exc))  # exits 2, before any env is built

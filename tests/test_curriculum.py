@@ -1,0 +1,97 @@
+"""Curriculum training (``train(init_from=...)``, ``pivot-gym train --init-from``) and the robust configs."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+pytest.importorskip("stable_baselines3")
+
+import torch
+from stable_baselines3.common.callbacks import BaseCallback
+
+from pivot_gym.agents.artifacts import load_trained
+from pivot_gym.agents.config import ConfigError, load_train_config
+from pivot_gym.agents.train import train
+from pivot_gym.configs import CONFIG_DIR
+from pivot_gym.presets import REALISTIC_ID, REALISTIC_KWARGS
+from tests.test_agents import TINY
+
+
+def _config(tmp_path: Path, algo: str, env_id: str = "PivotEnv-v0", net: str = "[16, 16]"):
+    text = TINY[algo].replace("PivotEnv-v0:", f"{env_id}:").replace("[16, 16]", net)
+    path = tmp_path / f"{algo}_{env_id}_{net.strip('[]').replace(', ', 'x')}.yml"
+    path.write_text(text)
+    return load_train_config(algo, path, env_id)
+
+
+class _FirstWeights(BaseCallback):
+    """Records the policy's weights and the observation statistics when training starts."""
+
+    def _on_training_start(self) -> None:
+        self.weights = {k: v.detach().clone() for k, v in self.model.policy.state_dict().items()}
+        norm = self.model.get_vec_normalize_env()
+        self.obs_mean = norm.obs_rms.mean.copy()
+
+    def _on_step(self) -> bool:
+        return True
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_a_curriculum_run_starts_from_the_given_policy_on_another_env(tmp_path, algo):
+    train(_config(tmp_path, algo), tmp_path / "ideal", seed=3, eval_freq=0, checkpoint_freq=0, progress_bar=False)
+    first = load_trained(tmp_path / "ideal")
+    seen = _FirstWeights()
+    info = train(
+        _config(tmp_path, algo, REALISTIC_ID),
+        tmp_path / "robust",
+        seed=4,
+        eval_freq=0,
+        checkpoint_freq=0,
+        progress_bar=False,
+        init_from=tmp_path / "ideal",
+        extra_callbacks=[seen],
+    )
+    start = first.model.state_dict()
+    assert set(seen.weights) == set(start)
+    for key, value in start.items():
+        assert torch.equal(seen.weights[key], value), key
+    # VecNormalize folds the first reset's observations into the statistics before training starts; weighted
+    # like a long history, they barely move (a fresh VecNormalize would start at those observations).
+    np.testing.assert_allclose(seen.obs_mean, first.obs_mean, rtol=1e-3, atol=1e-6)
+    assert info["env_id"] == REALISTIC_ID
+    assert info["init_from"]["sha256"] == info["run_config"]["init_from"]["sha256"]
+    assert not Path(info["init_from"]["path"]).is_absolute()
+    # It trained on from there: the weights it saved differ from the ones it started with.
+    final = load_trained(tmp_path / "robust").model.state_dict()
+    assert any(not torch.equal(final[k], start[k]) for k in start)
+
+
+def test_an_init_policy_that_does_not_fit_is_refused_before_training(tmp_path):
+    train(_config(tmp_path, "ppo"), tmp_path / "ideal", eval_freq=0, checkpoint_freq=0, progress_bar=False)
+    with pytest.raises(ConfigError, match="net_arch"):
+        train(_config(tmp_path, "ppo", net="[8, 8]"), tmp_path / "b", init_from=tmp_path / "ideal")
+    with pytest.raises(ConfigError, match="a ppo policy cannot start a sac run"):
+        train(_config(tmp_path, "sac"), tmp_path / "c", init_from=tmp_path / "ideal")
+    with pytest.raises(ConfigError, match="init_from"):
+        train(_config(tmp_path, "ppo"), tmp_path / "d", init_from=tmp_path / "nothing_here")
+    assert not (tmp_path / "b").exists() and not (tmp_path / "c").exists() and not (tmp_path / "d").exists()
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_the_robust_configs_restate_the_realistic_preset_and_widen_only_mu_tors(algo):
+    path = CONFIG_DIR / f"{algo}_robust.yml"
+    if not path.exists():
+        pytest.skip(f"{path.name} not shipped")
+    cfg = load_train_config(algo, path, REALISTIC_ID)
+    ranges = cfg.env_kwargs["randomize"]
+    preset = REALISTIC_KWARGS["randomize"]
+    assert set(ranges) == set(preset)
+    for key, (low, high) in preset.items():
+        if key == "mu_tors":
+            assert ranges[key][0] < low and ranges[key][1] > high
+        else:
+            np.testing.assert_allclose(ranges[key], (low, high), rtol=1e-9, err_msg=key)
+    assert set(cfg.env_kwargs) == {"randomize"}  # sensors, actuator, disturbances, drift: the preset's own
+    assert yaml.safe_load(path.read_text())  # plain YAML (rl-zoo3 reads it)
