@@ -79,12 +79,9 @@ def test_an_init_policy_that_does_not_fit_is_refused_before_training(tmp_path):
     assert not (tmp_path / "b").exists() and not (tmp_path / "c").exists() and not (tmp_path / "d").exists()
 
 
-@pytest.mark.parametrize("algo", ["ppo", "sac"])
-def test_the_robust_configs_restate_the_realistic_preset_and_widen_only_mu_tors(algo):
-    path = CONFIG_DIR / f"{algo}_robust.yml"
-    if not path.exists():
-        pytest.skip(f"{path.name} not shipped")
-    cfg = load_train_config(algo, path, REALISTIC_ID)
+def test_the_robust_config_restates_the_realistic_preset_and_widens_only_mu_tors():
+    path = CONFIG_DIR / "ppo_robust.yml"
+    cfg = load_train_config("ppo", path, REALISTIC_ID)
     ranges = cfg.env_kwargs["randomize"]
     preset = REALISTIC_KWARGS["randomize"]
     assert set(ranges) == set(preset)
