@@ -512,6 +512,13 @@ def _pct(x: float) -> str:
     return f"{100 * x:.0f}"
 
 
+def _which(failed: Sequence[Mapping[str, Any]], passed: Sequence[Mapping[str, Any]]) -> str:
+    """The failed conditions by name, or "all but ..." the passed ones when those are fewer."""
+    if passed and len(passed) < len(failed):
+        return "all but " + ", ".join(r["condition"] for r in passed)
+    return "all" if not passed else ", ".join(r["condition"] for r in failed)
+
+
 def _pts(x: float) -> str:
     """A shortfall in percentage points, one decimal (0.0 where the bar is met)."""
     return f"{100 * max(0.0, x):.1f}"
@@ -549,7 +556,7 @@ def summary_rows(
             rate = max(failed, key=lambda r: TARGETS["success"] - r["success_mean"])
             low = max(failed, key=lambda r: TARGETS["success_low"] - r["success_low"])
             gaps.append(
-                f"success bar missed on {len(failed)}/{n} ({', '.join(r['condition'] for r in failed)}): rate up to "
+                f"success bar missed on {len(failed)}/{n} ({_which(failed, passed)}): rate up to "
                 f"{_pts(TARGETS['success'] - rate['success_mean'])} pts below {_pct(TARGETS['success'])} % "
                 f"({rate['condition']}), lower end up to {_pts(TARGETS['success_low'] - low['success_low'])} pts below "
                 f"{_pct(TARGETS['success_low'])} % ({low['condition']})"

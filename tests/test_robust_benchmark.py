@@ -162,13 +162,15 @@ def test_the_summary_passes_a_condition_only_above_both_bars_and_says_by_how_muc
     assert (s["passed"], s["conditions"]) == (2, 5)
     assert s["worst_condition"] == "realistic" and s["worst_success"] == 0.5
     assert (s["rms_below_baseline"], s["rms_compared"]) == (3, 5)
-    assert "missed on 3/5 (low, high, realistic)" in s["gap"]
+    assert "missed on 3/5 (all but nominal, latency)" in s["gap"]  # the shorter list
     assert "rate up to 45.0 pts below 95 % (realistic)" in s["gap"]
     assert "lower end up to 50.0 pts below 90 % (realistic)" in s["gap"]
     assert "RMS below adaptive on 60 % of conditions, 20.0 pts (1 condition) short of 80 %" in s["gap"]
     near = [_row("c", c, 1.0, 0.93, 0.5) for c in conds[:-1]] + [_row("c", "realistic", 0.98, 0.896, 0.5)]
     gap = {x["agent"]: x for x in summary_rows(rows[:5] + near)}["c"]["gap"]
     assert "rate up to 0.0 pts below 95 %" in gap and "lower end up to 0.4 pts below 90 % (realistic)" in gap
+    bad = [_row("d", c, 0.1, 0.05, 2.0) for c in conds[:-1]] + [_row("d", "realistic", 1.0, 0.93, 2.0)]
+    assert "missed on 4/5 (all but realistic)" in {x["agent"]: x for x in summary_rows(rows[:5] + bad)}["d"]["gap"]
     good = [_row("b", c, 1.0, 0.93, 0.5) for c in conds]
     assert {x["agent"]: x for x in summary_rows(rows[:5] + good)}["b"]["gap"] == "meets the targets"
 
