@@ -5,6 +5,8 @@ exactly the episodes it gets alone."""
 import numpy as np
 import pytest
 
+pytest.importorskip("yaml")  # the benchmark's config and the baselines' parameters
+
 from pivot_gym.agents import benchmark
 from pivot_gym.agents.evaluate import CONDITIONS, evaluate, evaluate_agents
 from pivot_gym.agents.suite import DEFAULT_CONDITIONS, OPT_IN, SUITE, env_groups, resolve_conditions
