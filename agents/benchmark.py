@@ -19,12 +19,10 @@ byte-identical files. docs/benchmark.md says how to read them and how the 3-minu
 from __future__ import annotations
 
 import argparse
-import contextlib
 import math
 import os
 import time
-from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -32,16 +30,28 @@ from typing import Any
 import numpy as np
 
 from pivot_gym.agents.config import ALGOS
-from pivot_gym.agents.evaluate import EPISODE_METRICS, Episode, evaluate_agents, summarize
+from pivot_gym.agents.evaluate import EPISODE_METRICS, Episode, summarize
 from pivot_gym.agents.stats import episodes_for_lower_bound, wilson_interval
-from pivot_gym.agents.suite import DEFAULT_CONDITIONS, OPT_IN, SUITE, env_groups, resolve_conditions
+from pivot_gym.agents.suite import (
+    DEFAULT_CONDITIONS,
+    DESIGN_RATE,
+    DESIGN_RATE_AGENTS,
+    EPISODE_TIME,
+    OPT_IN,
+    RATE_LABEL,
+    SUITE,
+    AgentSpec,
+    agent_specs,
+    holds_policy,
+    resolve_conditions,
+    run_suite,
+    seed_folders,
+)
 from pivot_gym.argparsing import HelpFormatter
 from pivot_gym.baselines.agents import AGENT_NAMES
 from pivot_gym.io import atomic_write, markdown_table, replaced_folder, write_csv, write_json, write_text
 from pivot_gym.metrics import METRICS
-from pivot_gym.registration import DEFAULT_MAX_EPISODE_STEPS
-from pivot_gym.runner import AgentFactory, plant_rate
-from pivot_gym.spaces import DEFAULT_CONTROL_PERIOD
+from pivot_gym.runner import AgentFactory
 from pivot_gym.units import DEG
 
 __all__ = [
@@ -66,11 +76,6 @@ PRETRAINED_DIR = Path(str(resources.files("pivot_gym.agents"))) / "pretrained"
 DEFAULT_AGENTS = (*ALGOS, *AGENT_NAMES)
 # Learned agents trained on PivotEnvRealistic-v0 (several training seeds each), when shipped.
 ROBUST_AGENTS = tuple(f"robust-{a}" for a in ALGOS)
-# The thesis's controllers at its solver step (every plant step of 1e-4 s), over the same 6 s.
-DESIGN_RATE = 1e-4
-_RATE_LABEL = "1e-4"  # DESIGN_RATE as the row names and the tables write it
-EPISODE_TIME = DEFAULT_MAX_EPISODE_STEPS * DEFAULT_CONTROL_PERIOD  # s (600 steps of 10 ms)
-DESIGN_RATE_AGENTS = {f"{name}@{_RATE_LABEL}s": name for name in ("adaptive", "model-free")}
 # Where the design-rate rows run by default: 100x the steps of a 10 ms episode (docs/benchmark.md).
 DESIGN_RATE_CONDITIONS = ("nominal", "realistic")
 # The reference of the comparisons: the adaptive controller at the env's 10 ms period.
@@ -106,142 +111,14 @@ SEED_METRICS = ("success", "rms_error_deg", "slip_mm")
 # Agents
 
 
-def _loadable(folder: Path) -> bool:
-    from pivot_gym.agents.artifacts import MANIFEST_FILE, MODEL_FILE
-
-    return (folder / MANIFEST_FILE).exists() or (folder / MODEL_FILE).exists()
-
-
-def seed_folders(path: Path) -> list[Path]:
-    """The training seeds of a learned agent: ``path`` itself if it holds a policy (a run folder or a
-    checkpoint), else its subfolders that do (sorted by name), else ``[path]`` (loading then says why)."""
-    path = Path(path)
-    if _loadable(path) or not path.is_dir():
-        return [path]
-    seeds = sorted((p for p in path.iterdir() if p.is_dir() and _loadable(p)), key=lambda p: p.name)
-    return seeds or [path]
-
-
 def shipped_policies() -> dict[str, Path]:
     """The learned agents shipped in agents/pretrained/ (those present): ``ppo``, ``sac`` (one seed)
     and ``robust-ppo``, ``robust-sac`` (seed folders)."""
     out = {}
     for name in (*ALGOS, *ROBUST_AGENTS):
         folder = PRETRAINED_DIR / name
-        if folder.is_dir() and _loadable(seed_folders(folder)[0]):  # a run folder, or seed folders
+        if folder.is_dir() and holds_policy(seed_folders(folder)[0]):  # a run folder, or seed folders
             out[name] = folder
-    return out
-
-
-def _baseline_factory(name: str) -> AgentFactory:
-    from pivot_gym.baselines.agents import make_agent
-
-    def factory(info: Mapping[str, Any]) -> Any:
-        if name == "adaptive-oracle":
-            # Privileged: the oracle is handed each episode's true mu_tors.
-            return make_agent(name, info, mu_tors=np.asarray(info["privileged"]["mu_tors"], dtype=float))
-        return make_agent(name, info)
-
-    return factory
-
-
-class FastPolicy:
-    """A trained agent's deterministic ``predict`` without SB3's per-call bookkeeping (switching
-    the modules to eval mode, building a distribution object): the same network calls in the same
-    order on the same tensors, so the same actions bit for bit (tests/test_robust_benchmark.py),
-    at a fraction of the cost for the benchmark's thousands of small batches. Anything other than
-    an MLP PPO/A2C (Gaussian) or SAC policy without gSDE falls back to the agent's own predict."""
-
-    def __init__(self, agent: Any) -> None:
-        self.agent = agent
-        self.policy: Any = None
-        self._act: Any = None
-        try:
-            from stable_baselines3.common.distributions import DiagGaussianDistribution
-            from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
-            from stable_baselines3.sac.policies import SACPolicy
-        except ImportError:
-            return
-        policy: Any = agent.model if isinstance(agent.model, BasePolicy) else getattr(agent.model, "policy", None)
-        self.policy = policy
-        if isinstance(policy, ActorCriticPolicy) and isinstance(policy.action_dist, DiagGaussianDistribution):
-            if not policy.use_sde:
-
-                def act(obs: Any) -> Any:
-                    # What get_distribution does (BaseModel's extract_features, the actor's extractor).
-                    features: Any = BasePolicy.extract_features(policy, obs, policy.pi_features_extractor)
-                    return policy.action_net(policy.mlp_extractor.forward_actor(features))
-
-                self._act = act
-        elif isinstance(policy, SACPolicy) and not policy.actor.use_sde:
-            import torch
-
-            actor = policy.actor
-
-            def act_sac(obs: Any) -> Any:
-                features = actor.extract_features(obs, actor.features_extractor)
-                return torch.tanh(actor.mu(actor.latent_pi(features)))
-
-            self._act = act_sac
-
-    def predict(
-        self, observation: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = True
-    ) -> tuple[np.ndarray, Any]:
-        if self._act is None or not deterministic or self.policy.training:
-            return self.agent.predict(observation, state, episode_start, deterministic)
-        import torch
-
-        policy = self.policy
-        obs, _ = policy.obs_to_tensor(self.agent.normalize_obs(np.asarray(observation)))
-        with torch.no_grad():
-            actions = self._act(obs)
-        actions = actions.cpu().numpy().reshape((-1, *policy.action_space.shape))
-        if policy.squash_output:
-            actions = policy.unscale_action(actions)
-        else:
-            actions = np.clip(actions, policy.action_space.low, policy.action_space.high)
-        return actions, state
-
-
-def _trained_factory(run_dir: Path, trust: bool) -> AgentFactory:
-    from pivot_gym.agents.artifacts import load_trained
-
-    agent = FastPolicy(load_trained(run_dir, trust=trust))
-    return lambda info: agent
-
-
-@dataclass(frozen=True)
-class AgentSpec:
-    """One row of the tables: its name, the factory of each of its seeds (block name -> factory),
-    its kind ("learned", "baseline" or "design-rate") and the env settings it runs with."""
-
-    name: str
-    blocks: dict[str, AgentFactory]
-    kind: str
-    policy_dirs: tuple[Path, ...] = ()
-
-    @property
-    def n_seeds(self) -> int:
-        return len(self.blocks)
-
-
-def _specs(names: Sequence[str], policies: Mapping[str, Path], trust: bool) -> list[AgentSpec]:
-    clash = sorted(set(policies) & (set(AGENT_NAMES) | set(DESIGN_RATE_AGENTS)))
-    if clash:
-        raise ValueError(f"policy name(s) {clash} are built-in agents; give your policy another name")
-    out = []
-    for name in names:
-        if name in AGENT_NAMES:
-            out.append(AgentSpec(name, {name: _baseline_factory(name)}, "baseline"))
-        elif name in DESIGN_RATE_AGENTS:
-            out.append(AgentSpec(name, {name: _baseline_factory(DESIGN_RATE_AGENTS[name])}, "design-rate"))
-        elif name in policies:
-            dirs = seed_folders(Path(policies[name]))
-            blocks = {f"{name}/{d.name}" if len(dirs) > 1 else name: _trained_factory(d, trust) for d in dirs}
-            out.append(AgentSpec(name, blocks, "learned", tuple(dirs)))
-        else:
-            known = (*AGENT_NAMES, *DESIGN_RATE_AGENTS)
-            raise ValueError(f"unknown agent {name!r}: not a baseline {known} and no policy given for it")
     return out
 
 
@@ -249,129 +126,7 @@ def agent_factories(names: Sequence[str], policies: Mapping[str, Path], trust: b
     """name -> factory(reset_info) -> agent, one per training seed (``NAME/<seed folder>`` for an agent
     given as a folder of seeds). Learned agents come from ``policies[name]``, loaded when this is
     called, so a bad policy fails early."""
-    return {block: f for spec in _specs(names, policies, trust) for block, f in spec.blocks.items()}
-
-
-# ---------------------------------------------------------------------------------------------
-# Running
-
-
-@contextlib.contextmanager
-def _single_threaded() -> Iterator[None]:
-    """torch and numba on one thread each for the run, restored afterwards. The benchmark's batches are
-    small; with both libraries' thread pools on a 2-core machine (and any other load) they wait on each
-    other's spinning threads, 5-10x slower (docs/benchmark.md)."""
-    restore = []
-    try:
-        import torch
-
-        threads = torch.get_num_threads()
-        torch.set_num_threads(1)
-        restore.append(lambda: torch.set_num_threads(threads))
-    except ImportError:
-        pass
-    import numba
-
-    nb = numba.get_num_threads()
-    numba.set_num_threads(1)
-    restore.append(lambda: numba.set_num_threads(nb))
-    try:
-        yield
-    finally:
-        for undo in restore:
-            undo()
-
-
-def design_rate_env() -> dict[str, Any]:
-    """Env settings of the design-rate rows: every 1e-4 s plant step, episodes of the same 6 s."""
-    return {**plant_rate(DESIGN_RATE), "max_episode_steps": round(EPISODE_TIME / DESIGN_RATE)}
-
-
-# One unit of work: the 10 ms blocks ("fast") or the design-rate blocks ("design") on conditions that
-# share one env, run as one batch; and its rough cost for balancing workers (a design-rate
-# condition's 100x steps outweigh a 10 ms group's more blocks about 3:1, measured).
-Job = tuple[str, tuple[str, ...]]
-_JOB_COST = {"fast": 1.0, "design": 3.0}
-
-
-def _jobs(specs: Sequence[AgentSpec], conditions: Sequence[str], design: Sequence[str]) -> list[Job]:
-    has_fast = any(s.kind != "design-rate" for s in specs)
-    has_slow = any(s.kind == "design-rate" for s in specs)
-    jobs: list[Job] = []
-    for group in env_groups(conditions):
-        if has_fast:
-            jobs.append(("fast", tuple(c.name for c in group)))
-        chosen = tuple(c.name for c in group if c.name in design)
-        if has_slow and chosen:
-            jobs.append(("design", chosen))
-    return jobs
-
-
-def _run_job(specs: Sequence[AgentSpec], job: Job, n: int, seed: int) -> dict[tuple[str, str], list[Episode]]:
-    kind, names = job
-    blocks = {b: f for s in specs if (s.kind == "design-rate") == (kind == "design") for b, f in s.blocks.items()}
-    env = design_rate_env() if kind == "design" else None
-    with _single_threaded():
-        return evaluate_agents(blocks, [SUITE[c] for c in names], n, seed, env_kwargs=env, series=1)
-
-
-def _split(jobs: Sequence[Job], workers: int) -> list[list[Job]]:
-    """Jobs over ``workers`` lists, largest first onto the least loaded (ties: the first)."""
-    lists: list[list[Job]] = [[] for _ in range(workers)]
-    load = [0.0] * workers
-    for job in sorted(jobs, key=lambda j: -_JOB_COST[j[0]] * (1 + 0.1 * len(j[1]))):
-        i = load.index(min(load))
-        lists[i].append(job)
-        load[i] += _JOB_COST[job[0]] * (1 + 0.1 * len(job[1]))
-    return [jobs_ for jobs_ in lists if jobs_]
-
-
-_WORKER_SPECS: list[AgentSpec] = []
-
-
-def _init_worker(names: Sequence[str], policies: Mapping[str, str], trust: bool) -> None:
-    _WORKER_SPECS[:] = _specs(names, {k: Path(v) for k, v in policies.items()}, trust)
-
-
-def _work(jobs: Sequence[Job], n: int, seed: int) -> dict[tuple[str, str], list[Episode]]:
-    out: dict[tuple[str, str], list[Episode]] = {}
-    for job in jobs:
-        out.update(_run_job(_WORKER_SPECS, job, n, seed))
-    return out
-
-
-def _run_all(
-    specs: Sequence[AgentSpec],
-    conditions: Sequence[str],
-    design: Sequence[str],
-    n: int,
-    seed: int,
-    workers: int = 1,
-    rebuild: tuple[Sequence[str], Mapping[str, Path], bool] | None = None,
-) -> dict[tuple[str, str], list[Episode]]:
-    """(block, condition) -> episodes: per env group one batch of every 10 ms block, one of every
-    design-rate block on the group's design-rate conditions. ``workers > 1`` runs the batches in that
-    many fresh processes (each loads the agents again from ``rebuild`` = (names, policies, trust));
-    the episodes are the same as in one process."""
-    jobs = _jobs(specs, conditions, design)
-    if workers <= 1 or len(jobs) < 2 or rebuild is None:
-        out: dict[tuple[str, str], list[Episode]] = {}
-        for job in jobs:
-            out.update(_run_job(specs, job, n, seed))
-        return out
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    names, policies, trust = rebuild
-    parts = _split(jobs, workers)
-    init = (list(names), {k: str(v) for k, v in policies.items() if k in names}, trust)
-    ctx = multiprocessing.get_context("spawn")  # a fresh interpreter: no forked thread pools
-    with ProcessPoolExecutor(len(parts), mp_context=ctx, initializer=_init_worker, initargs=init) as pool:
-        results = [pool.submit(_work, part, n, seed) for part in parts]
-        merged: dict[tuple[str, str], list[Episode]] = {}
-        for r in results:
-            merged.update(r.result())
-    return merged
+    return {block: f for spec in agent_specs(names, policies, trust) for block, f in spec.blocks.items()}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -674,7 +429,7 @@ def _header(
         f"Benchmark: {n_episodes} episodes per condition and training seed, seed {seed}; every agent and seed on "
         "the same episodes. Learned agents and baselines act every 10 ms (PivotEnv-v0's period)"
         + (
-            f"; {', '.join(f'`{n}`' for n in design_names)} every {_RATE_LABEL} s plant step over the same "
+            f"; {', '.join(f'`{n}`' for n in design_names)} every {RATE_LABEL} s plant step over the same "
             f"{EPISODE_TIME:g} s, **on {', '.join(design) or 'no condition'} only** (their cost: docs/benchmark.md)"
             if design_names
             else ""
@@ -746,14 +501,14 @@ def run_benchmark(
             f"{out_dir} holds files the benchmark did not write ({', '.join(foreign)}); it replaces the folder "
             "whole, so choose another --out"
         )
-    specs = _specs(agents, policies, trust)
+    specs = agent_specs(agents, policies, trust)
     from pivot_gym.agents.provenance import provenance
 
     record = provenance(
         {block: d for s in specs for block, d in zip(s.blocks, s.policy_dirs, strict=False)}, Path.cwd()
     )
     start = time.perf_counter()
-    episodes = _run_all(specs, conditions, design, n_episodes, seed, workers, (agents, policies, trust))
+    episodes = run_suite(specs, conditions, design, n_episodes, seed, workers, (agents, policies, trust))
     elapsed_run = time.perf_counter() - start
     rows = _stats(specs, conditions, episodes, seed, intervals)
     poi = _improvement(specs, conditions, episodes, seed) if intervals else {}
@@ -1048,7 +803,7 @@ def _description() -> str:
         "model-free (4.2), model-free without reference (4.18), constant force, the privileged",
         "adaptive-oracle (handed the true mu_tors); and "
         + ", ".join(DESIGN_RATE_AGENTS)
-        + f" (every {_RATE_LABEL} s plant step, on",
+        + f" (every {RATE_LABEL} s plant step, on",
         f"{', '.join(DESIGN_RATE_CONDITIONS)} by default: --design-rate-conditions).",
         "",
         "Conditions (--conditions NAME..., 'default' = all but " + ", ".join(OPT_IN) + ", 'all' = every one):",

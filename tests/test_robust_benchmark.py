@@ -11,18 +11,12 @@ import pytest
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("rliable")
 
-from pivot_gym.agents import benchmark
+from pivot_gym.agents import benchmark, suite
 from pivot_gym.agents.artifacts import load_trained
-from pivot_gym.agents.benchmark import (
-    AgentSpec,
-    FastPolicy,
-    passes,
-    run_benchmark,
-    seed_folders,
-    summary_rows,
-)
+from pivot_gym.agents.benchmark import passes, run_benchmark, summary_rows
 from pivot_gym.agents.evaluate import Episode
 from pivot_gym.agents.stats import wilson_interval
+from pivot_gym.agents.suite import AgentSpec, FastPolicy, seed_folders
 from tests.test_agents import trained_runs  # noqa: F401  (a module-scoped fixture: tiny PPO and SAC runs)
 
 CONDITIONS = ["nominal", "low", "actuator-lag"]
@@ -59,7 +53,7 @@ def result(tmp_path_factory, seeds_dir):
     """The benchmark run twice with the same seed: (first folder, second folder, first result)."""
     tmp = tmp_path_factory.mktemp("bench")
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(benchmark, "EPISODE_TIME", DESIGN_TIME)
+        mp.setattr(suite, "EPISODE_TIME", DESIGN_TIME)
         res = _run(tmp / "b", seeds_dir)
         _run(tmp / "again", seeds_dir)
     return tmp / "b", tmp / "again", res
@@ -104,7 +98,7 @@ def test_design_rate_rows_run_at_the_plant_step_on_their_subset(result):
     _, _, res = result
     rows = [r for r in res["rows"] if r["agent"] == "adaptive@1e-4s"]
     assert [r["condition"] for r in rows] == ["nominal"]
-    assert benchmark.design_rate_env() == {"control_period": 1e-4, "substeps": 1, "max_episode_steps": 60000}
+    assert suite.design_rate_env() == {"control_period": 1e-4, "substeps": 1, "max_episode_steps": 60000}
     assert rows[0]["steps_mean"] == round(DESIGN_TIME / 1e-4) or rows[0]["terminated_mean"] > 0
     summary = {s["agent"]: s for s in res["summary"]}
     assert summary["adaptive@1e-4s"]["conditions"] == 1

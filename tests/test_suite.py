@@ -7,7 +7,7 @@ import pytest
 
 pytest.importorskip("yaml")  # the benchmark's config and the baselines' parameters
 
-from pivot_gym.agents import benchmark
+from pivot_gym.agents import benchmark, suite
 from pivot_gym.agents.evaluate import CONDITIONS, evaluate, evaluate_agents
 from pivot_gym.agents.suite import DEFAULT_CONDITIONS, OPT_IN, SUITE, env_groups, resolve_conditions
 from pivot_gym.env import PivotEnv
@@ -152,7 +152,7 @@ def test_the_mujoco_condition_runs_on_the_mujoco_plant():
     from pivot_gym.agents.suite import MujocoVectorEnv
 
     tr = run(
-        benchmark._baseline_factory("adaptive"),
+        suite.baseline_factory("adaptive"),
         [0, 1],
         [{"mu_tors": 7e-4}] * 2,
         vector_env=MujocoVectorEnv,
@@ -163,7 +163,7 @@ def test_the_mujoco_condition_runs_on_the_mujoco_plant():
 
 
 def test_one_batch_gives_each_agent_the_episodes_it_gets_alone():
-    factories = {n: benchmark._baseline_factory(n) for n in ("adaptive", "constant", "adaptive-oracle")}
+    factories = {n: suite.baseline_factory(n) for n in ("adaptive", "constant", "adaptive-oracle")}
     conds = [SUITE["nominal"], SUITE["randomized"]]
     together = evaluate_agents(factories, conds, 3, seed=2)
     for name, factory in factories.items():
@@ -177,7 +177,7 @@ def test_one_batch_gives_each_agent_the_episodes_it_gets_alone():
 
 def test_one_reset_with_option_arrays_starts_the_episodes_of_single_resets():
     seeds, options = [5, 6, 7], [{"mu_tors": 5e-4}, {"mu_tors": 9e-4}, {"mu_tors": 7e-4}]
-    tr = run(benchmark._baseline_factory("adaptive"), seeds, options, max_steps=20)
+    tr = run(suite.baseline_factory("adaptive"), seeds, options, max_steps=20)
     for i, (s, o) in enumerate(zip(seeds, options, strict=True)):
         env = PivotEnv()
         obs, info = env.reset(seed=s, options=o)
