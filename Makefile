@@ -12,7 +12,7 @@ BIN = $(VENV)/bin
 .PHONY: benchmark test reproduce wheel-check venv
 
 benchmark:  ## every agent on the same seeded episodes -> results/benchmark/
-	@$(BOOTSTRAP) --extras rl,plots
+	@$(BOOTSTRAP) --extras rl,stats
 	@echo "==> pivot-gym benchmark $(ARGS)"
 	@$(BIN)/pivot-gym benchmark $(ARGS)
 

@@ -28,7 +28,7 @@ step "install it into a fresh venv"
 "$python" -m venv "$work/venv"
 "$work/venv/bin/python" -m pip install --quiet --upgrade pip
 "$work/venv/bin/python" -m pip install --quiet "$torch_req"
-"$work/venv/bin/python" -m pip install --quiet "${wheel}[rl,plots,ray]"
+"$work/venv/bin/python" -m pip install --quiet "${wheel}[rl,plots,ray,stats]"
 bin="$work/venv/bin"
 
 mkdir "$work/empty" && cd "$work/empty"
