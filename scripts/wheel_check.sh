@@ -32,8 +32,10 @@ step "install it into a fresh venv"
 bin="$work/venv/bin"
 
 mkdir "$work/empty" && cd "$work/empty"
-step "from an empty directory: pivot-gym benchmark"
-"$bin/pivot-gym" benchmark --out bench | tail -n 3
+# A short benchmark (every learned policy and baseline, two conditions, 8 episodes): the check is that the command
+# works from the wheel with its packaged policies; the full run's time is measured in docs/benchmark.md.
+step "from an empty directory: pivot-gym benchmark (short)"
+"$bin/pivot-gym" benchmark --out bench --episodes 8 --conditions nominal realistic --design-rate-conditions nominal | tail -n 3
 step "pivot-gym reproduce"
 "$bin/pivot-gym" reproduce --out repro | tail -n 1
 step "pivot-gym train --algo ppo --timesteps 2048"
