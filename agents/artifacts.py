@@ -36,6 +36,7 @@ __all__ = [
     "UntrustedPolicyError",
     "check_manifest",
     "load_trained",
+    "policy_form",
     "save_artifacts",
     "save_policy",
 ]
@@ -47,8 +48,8 @@ POLICY_FILE = "policy.pt"
 NORM_JSON = "normalization.json"
 MANIFEST_FILE = "manifest.json"
 FORMAT = "pivot-gym-policy/1"
-# Config keys that change what the policy observes: a policy trained with them needs them at evaluation, which
-# TrainedAgent (raw env observations, normalized) does not do.
+# Config keys that change what the policy observes, recorded in the manifest. TrainedAgent stacks frames itself
+# (as VecFrameStack over VecNormalize); a policy trained with an env_wrapper is refused (its wrapper is code).
 OBSERVATION_WRAPPERS = ("env_wrapper", "frame_stack")
 
 
@@ -215,6 +216,10 @@ class TrainedAgent:
 
     Observations are normalized with the statistics saved at training time (frozen), so the
     policy sees what it saw in training. ``model`` is an SB3 model or policy (both ``predict``).
+    ``frame_stack`` k (a policy trained with rl-zoo3's key): the policy sees the last k normalized
+    observations side by side, oldest first, zeros before the episode's first, as SB3's VecFrameStack
+    over VecNormalize builds them; the stack is ``predict``'s state, reset where ``episode_start`` is
+    true (or when no state is given).
     """
 
     def __init__(
@@ -226,6 +231,7 @@ class TrainedAgent:
         epsilon: float = 1e-8,
         name: str = "",
         info: dict | None = None,
+        frame_stack: int | None = None,
     ) -> None:
         self.model = model
         self.obs_mean = obs_mean
@@ -234,12 +240,30 @@ class TrainedAgent:
         self.epsilon = epsilon
         self.name = name
         self.info = info or {}
+        self.frame_stack = frame_stack
 
     def normalize_obs(self, obs: np.ndarray) -> np.ndarray:
         if self.obs_mean is None or self.obs_var is None:
             return obs
         norm = (obs - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon)
         return np.clip(norm, -self.clip_obs, self.clip_obs).astype(np.float32)
+
+    def policy_input(self, observation: np.ndarray, state: Any, episode_start: Any) -> tuple[np.ndarray, Any]:
+        """(what the network sees, the new state): the normalized observation, or with ``frame_stack`` the
+        stack of the last k of them (the state)."""
+        obs = self.normalize_obs(np.asarray(observation))
+        if self.frame_stack is None:
+            return obs, state
+        rows = obs.reshape(-1, obs.shape[-1])
+        n, d = rows.shape
+        if not isinstance(state, np.ndarray) or state.shape != (n, self.frame_stack * d):
+            stack = np.zeros((n, self.frame_stack * d), dtype=np.float32)
+        else:
+            stack = np.roll(state, -d, axis=1)
+            if episode_start is not None:
+                stack[np.asarray(episode_start, dtype=bool).reshape(n)] = 0.0
+        stack[:, -d:] = rows
+        return (stack if obs.ndim == 2 else stack[0]), stack
 
     def predict(
         self,
@@ -248,9 +272,13 @@ class TrainedAgent:
         episode_start: Any = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, Any]:
-        return self.model.predict(
-            self.normalize_obs(np.asarray(observation)), state, episode_start, deterministic=deterministic
-        )
+        if self.frame_stack is None:
+            return self.model.predict(
+                self.normalize_obs(np.asarray(observation)), state, episode_start, deterministic=deterministic
+            )
+        inputs, stack = self.policy_input(observation, state, episode_start)
+        actions, _ = self.model.predict(inputs, None, episode_start, deterministic=deterministic)
+        return actions, stack
 
 
 def _read_json(path: Path) -> dict[str, Any]:
@@ -272,12 +300,15 @@ def _load_safe(run_dir: Path, prefix: str, device: str) -> TrainedAgent:
     manifest = check_manifest(run_dir, prefix, (f"{prefix}{POLICY_FILE}", f"{prefix}{NORM_JSON}"))
     if manifest.get("format") != FORMAT:
         raise PolicyFileError(f"{manifest_path}: format {manifest.get('format')!r}, expected {FORMAT!r}")
-    wrapped = [key for key in OBSERVATION_WRAPPERS if manifest.get(key)]
-    if wrapped:
+    if manifest.get("env_wrapper"):
         raise PolicyFileError(
-            f"{manifest_path}: trained with {', '.join(f'{k}={manifest[k]!r}' for k in wrapped)}; its observations "
-            "are not PivotEnv's, and this loader feeds raw (normalized) observations"
+            f"{manifest_path}: trained with env_wrapper={manifest['env_wrapper']!r}; its observations are not "
+            "PivotEnv's (a wrapper is code, which the safe form does not load)"
         )
+    frame_stack = manifest.get("frame_stack") or None
+    whole = isinstance(frame_stack, int) and not isinstance(frame_stack, bool)
+    if frame_stack is not None and (not whole or frame_stack < 1):
+        raise PolicyFileError(f"{manifest_path}: frame_stack {frame_stack!r} is not a whole number >= 1")
     algo = manifest.get("algo")
     if algo not in ALGOS:
         raise PolicyFileError(f"{manifest_path}: unknown algorithm {algo!r}; expected one of {list(ALGOS)}")
@@ -300,11 +331,25 @@ def _load_safe(run_dir: Path, prefix: str, device: str) -> TrainedAgent:
     if norm.get("norm_obs"):
         mean, var = np.asarray(norm["mean"], np.float64), np.asarray(norm["var"], np.float64)
         clip, eps = float(norm["clip_obs"]), float(norm["epsilon"])
-        if mean.shape != policy.observation_space.shape or not np.all(np.isfinite(var)) or not math.isfinite(clip):
-            raise PolicyFileError(f"{run_dir / f'{prefix}{NORM_JSON}'}: statistics do not fit the observation space")
+    frame = _frame_shape(policy.observation_space.shape, frame_stack, manifest_path)
+    if (
+        mean is not None
+        and var is not None
+        and (mean.shape != frame or var.shape != frame or not np.all(np.isfinite(var)) or not math.isfinite(clip))
+    ):
+        raise PolicyFileError(f"{run_dir / f'{prefix}{NORM_JSON}'}: statistics do not fit the observation space")
     info_path = run_dir / INFO_FILE
     info = json.loads(info_path.read_text()) if info_path.exists() else {}
-    return TrainedAgent(policy, mean, var, clip, eps, name=algo, info=info)
+    return TrainedAgent(policy, mean, var, clip, eps, name=algo, info=info, frame_stack=frame_stack)
+
+
+def _frame_shape(shape: tuple[int, ...], frame_stack: int | None, where: Path) -> tuple[int, ...]:
+    """The shape of one observation of a policy whose input is ``frame_stack`` of them side by side."""
+    if frame_stack is None:
+        return shape
+    if len(shape) != 1 or shape[0] % frame_stack:
+        raise PolicyFileError(f"{where}: observation space {shape} is not {frame_stack} stacked frames")
+    return (shape[0] // frame_stack,)
 
 
 def _load_pickled(run_dir: Path, prefix: str, device: str) -> TrainedAgent:
@@ -324,7 +369,8 @@ def _load_pickled(run_dir: Path, prefix: str, device: str) -> TrainedAgent:
             vn = pickle.load(fh)  # VecNormalize pickles without its venv; trusted by the caller
         if vn.norm_obs:
             mean, var, clip, eps = vn.obs_rms.mean, vn.obs_rms.var, vn.clip_obs, vn.epsilon
-    return TrainedAgent(model, mean, var, clip, eps, name=algo, info=info)
+    frame_stack = (info.get("run_config") or {}).get("frame_stack") or None
+    return TrainedAgent(model, mean, var, clip, eps, name=algo, info=info, frame_stack=frame_stack)
 
 
 def _zoo_folder(run_dir: Path, prefix: str) -> Any:
@@ -334,6 +380,20 @@ def _zoo_folder(run_dir: Path, prefix: str) -> Any:
         return zoo_folder(run_dir, prefix)
     except ValueError as exc:
         raise PolicyFileError(str(exc)) from None
+
+
+def policy_form(run_dir: Path, prefix: str = "") -> str | None:
+    """How ``run_dir`` holds a policy, in the order :func:`load_trained` tries them: "safe" (manifest.json),
+    "pickled" (SB3's model.zip), "zoo" (an rl-zoo3 log folder), or None. A zoo folder of an algorithm
+    pivot-gym does not load counts as "zoo" (loading then says why)."""
+    if (run_dir / f"{prefix}{MANIFEST_FILE}").exists():
+        return "safe"
+    if (run_dir / f"{prefix}{MODEL_FILE}").exists():
+        return "pickled"
+    try:
+        return "zoo" if _zoo_folder(run_dir, prefix) is not None else None
+    except PolicyFileError:
+        return "zoo"
 
 
 def load_trained(run_dir: str | Path, *, prefix: str = "", trust: bool = False, device: str = "cpu") -> TrainedAgent:
@@ -346,16 +406,17 @@ def load_trained(run_dir: str | Path, *, prefix: str = "", trust: bool = False, 
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise FileNotFoundError(f"no run folder {run_dir}")
-    if (run_dir / f"{prefix}{MANIFEST_FILE}").exists():
+    form = policy_form(run_dir, prefix)
+    if form == "safe":
         return _load_safe(run_dir, prefix, device)
-    if (run_dir / f"{prefix}{MODEL_FILE}").exists():
+    if form == "pickled":
         if not trust:
             raise UntrustedPolicyError(
                 f"{run_dir} holds only SB3's pickled {prefix}{MODEL_FILE}: loading it runs code from the file. "
                 "Load it only if you trust where it came from (--trust)."
             )
         return _load_pickled(run_dir, prefix, device)
-    zoo = _zoo_folder(run_dir, prefix)
+    zoo = _zoo_folder(run_dir, prefix) if form == "zoo" else None
     if zoo is not None:
         if not trust:
             raise UntrustedPolicyError(

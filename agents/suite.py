@@ -265,9 +265,10 @@ DESIGN_RATE_AGENTS = {f"{name}@{RATE_LABEL}s": name for name in ("adaptive", "mo
 
 
 def holds_policy(folder: Path) -> bool:
-    from pivot_gym.agents.artifacts import MANIFEST_FILE, MODEL_FILE
+    """Whether ``folder`` holds a policy in any form the loader reads (safe, pickled, rl-zoo3 log folder)."""
+    from pivot_gym.agents.artifacts import policy_form
 
-    return (folder / MANIFEST_FILE).exists() or (folder / MODEL_FILE).exists()
+    return policy_form(folder) is not None
 
 
 def seed_folders(path: Path) -> list[Path]:
@@ -339,7 +340,8 @@ class FastPolicy:
         import torch
 
         policy = self.policy
-        obs, _ = policy.obs_to_tensor(self.agent.normalize_obs(np.asarray(observation)))
+        inputs, state = self.agent.policy_input(np.asarray(observation), state, episode_start)
+        obs, _ = policy.obs_to_tensor(inputs)
         with torch.no_grad():
             actions = self._act(obs)
         actions = actions.cpu().numpy().reshape((-1, *policy.action_space.shape))

@@ -124,3 +124,45 @@ def test_a_pickled_model_needs_trust(run_dir, tmp_path):
 def test_an_empty_folder_says_what_is_missing(tmp_path):
     with pytest.raises(FileNotFoundError, match="no policy in"):
         load_trained(tmp_path)
+
+
+def test_a_frame_stacked_policy_acts_like_sb3s_vec_frame_stack(tmp_path):
+    """A policy trained with rl-zoo3's frame_stack loads from the safe form and, fed the raw observations with
+    episode starts, gives the actions SB3's model gives on VecFrameStack(VecNormalize(env)), across an episode
+    boundary (where the stack restarts from zeros)."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecFrameStack, VecNormalize
+
+    import pivot_gym  # noqa: F401
+
+    norm = VecNormalize(make_vec_env("PivotEnv-v0", n_envs=2, seed=1))
+    env = VecFrameStack(norm, 3)
+    model = PPO("MlpPolicy", env, n_steps=32, batch_size=32, n_epochs=1, seed=0, device="cpu")
+    model.learn(64)
+    save_artifacts(model, tmp_path, norm, env={"env_id": "PivotEnv-v0", "env_kwargs": {}, "frame_stack": 3})
+    agent = load_trained(tmp_path)
+    assert agent.frame_stack == 3
+    norm.training = False
+    stacked = env.reset()
+    state, start, boundaries = None, np.ones(2, dtype=bool), 0
+    for _ in range(650):  # an episode is 600 steps
+        expected, _ = model.predict(stacked, deterministic=True)
+        actual, state = agent.predict(norm.get_original_obs(), state, start, deterministic=True)
+        np.testing.assert_array_equal(actual, expected)
+        stacked, _, start, _ = env.step(expected)
+        boundaries += int(start.sum())
+    assert boundaries >= 2
+
+
+def test_a_policy_with_an_env_wrapper_is_refused_naming_it(run_dir, tmp_path):
+    out, *_ = run_dir
+    import shutil
+
+    copy = tmp_path / "wrapped"
+    shutil.copytree(out, copy)
+    manifest = json.loads((copy / "manifest.json").read_text())
+    manifest["env_wrapper"] = [["gymnasium.wrappers.TimeAwareObservation", {}]]
+    (copy / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(PolicyFileError, match=r"env_wrapper=.*TimeAwareObservation"):
+        load_trained(copy)

@@ -229,3 +229,29 @@ def test_shipped_agents_are_found_as_run_folders_or_seed_folders(tmp_path, monke
     assert benchmark.shipped_policies() == {"ppo": tmp_path / "ppo", "robust-ppo": tmp_path / "robust-ppo"}
     blocks = list(benchmark.agent_factories(["robust-ppo", "ppo"], benchmark.shipped_policies()))
     assert blocks == ["robust-ppo/seed0", "robust-ppo/seed1", "ppo"]
+
+
+def test_the_fast_policy_stacks_frames_as_the_agent_does():
+    """FastPolicy on a frame-stacked PPO: the same actions and the same stack (its state) as TrainedAgent.predict
+    over a run of steps with an episode restarting in some rows."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecFrameStack
+
+    from pivot_gym.agents.artifacts import TrainedAgent
+
+    model = PPO("MlpPolicy", VecFrameStack(make_vec_env("PivotEnv-v0", n_envs=1), 2), seed=0, device="cpu")
+    rng = np.random.default_rng(3)
+    agent = TrainedAgent(model, rng.normal(size=10), rng.uniform(0.5, 2.0, size=10), frame_stack=2)
+    fast = FastPolicy(agent)
+    assert fast._act is not None
+    s_agent = s_fast = None
+    for k in range(6):
+        obs = rng.normal(size=(5, 10)).astype(np.float32)
+        start = np.ones(5, bool) if k == 0 else rng.random(5) < 0.3
+        a, s_agent = agent.predict(obs, s_agent, start, deterministic=True)
+        b, s_fast = fast.predict(obs, s_fast, start, deterministic=True)
+        assert np.array_equal(a, b) and np.array_equal(s_agent, s_fast)
+        np.testing.assert_array_equal(s_agent[:, 10:], agent.normalize_obs(obs))  # the newest frame last
+        if k and start.any():
+            assert not s_agent[start, :10].any()  # a restarted episode has zeros before its first frame

@@ -48,7 +48,7 @@ def test_zoo_keys_are_applied(tmp_path: Path) -> None:
     n_obs = gym.make("PivotEnv-v0").observation_space.shape[0]
     assert manifest["observation_space"]["shape"] == [3 * (n_obs + 1)]  # observations + time, stacked 3 times
     assert manifest["frame_stack"] == 3 and sorted(p.suffix for p in cb.iterdir()) == [".zip"] * 2
-    with pytest.raises(PolicyFileError, match="frame_stack=3"):
+    with pytest.raises(PolicyFileError, match="env_wrapper="):  # a wrapper is code: the safe form refuses it
         load_trained(tmp_path / "run")
 
 
@@ -109,3 +109,18 @@ def test_a_zoo_folder_is_a_policy_with_trust(zoo_run: Path, tmp_path: Path) -> N
     argv = ["--episodes", "2", "--conditions", "nominal", "--agents", "zoo", "--policy", f"zoo={zoo_run}"]
     assert main([*argv, "--trust", "--no-plots", "--out", str(tmp_path / "bench")]) == 0
     assert "zoo" in (tmp_path / "bench" / "benchmark.md").read_text()
+
+
+def test_a_folder_of_zoo_runs_is_one_agent_of_several_seeds(zoo_run: Path, tmp_path: Path) -> None:
+    """`--policy NAME=logs/ppo` takes each zoo run below it as a training seed, as it does pivot-gym run folders."""
+    import shutil
+
+    from pivot_gym.agents.artifacts import policy_form
+    from pivot_gym.agents.suite import seed_folders
+
+    runs = tmp_path / "logs" / "ppo"
+    for k in (1, 2):
+        shutil.copytree(zoo_run, runs / f"PivotEnv-v0_{k}")
+    (runs / "notes").mkdir()  # a folder without a policy is not a seed
+    assert policy_form(runs / "PivotEnv-v0_1") == "zoo" and policy_form(runs) is None
+    assert seed_folders(runs) == [runs / "PivotEnv-v0_1", runs / "PivotEnv-v0_2"]
