@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import time
 from collections.abc import Mapping, Sequence
 from importlib import resources
@@ -51,6 +50,7 @@ from pivot_gym.argparsing import HelpFormatter
 from pivot_gym.baselines.agents import AGENT_NAMES
 from pivot_gym.io import atomic_write, markdown_table, replaced_folder, write_csv, write_json, write_text
 from pivot_gym.metrics import METRICS
+from pivot_gym.openmp import sleep_idle_openmp_threads
 from pivot_gym.runner import AgentFactory
 from pivot_gym.units import DEG
 
@@ -821,8 +821,8 @@ class _Formatter(HelpFormatter, argparse.RawDescriptionHelpFormatter):
 def main(argv: list[str] | None = None) -> int:
     # Idle OpenMP threads (numba's parallel plant kernel) sleep instead of spinning on the cores the
     # single-threaded run needs (3-7x faster on 2 busy cores; docs/benchmark.md). Read when the OpenMP
-    # runtime loads, so it applies when the command runs in a fresh process, as `pivot-gym benchmark`.
-    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    # runtime loads: effective in a fresh process (`pivot-gym benchmark` has set it already).
+    sleep_idle_openmp_threads()
     design_default = list(DESIGN_RATE_CONDITIONS)
     parser = argparse.ArgumentParser(prog="pivot-gym benchmark", description=_description(), formatter_class=_Formatter)
     parser.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="episodes per condition and seed")

@@ -45,6 +45,7 @@ from pivot_gym.agents.config import (
 from pivot_gym.argparsing import HelpFormatter
 from pivot_gym.configs import CONFIG_DIR
 from pivot_gym.io import write_json
+from pivot_gym.openmp import sleep_idle_openmp_threads
 
 __all__ = ["SweepSpec", "expand_grid", "load_sweep", "main", "resolve_sweep_file", "run_sweep", "run_trial"]
 
@@ -436,6 +437,7 @@ def run_sweep(
 
 
 def main(argv: list[str] | None = None) -> int:
+    sleep_idle_openmp_threads()  # effective in a fresh process, before torch or numba's parallel layer loads
     packaged = sorted(p.stem for p in SWEEP_DIR.glob("*.yaml"))
     parser = argparse.ArgumentParser(
         prog="pivot-gym sweep",

@@ -32,6 +32,7 @@ from pivot_gym.agents.run_folder import (
 )
 from pivot_gym.argparsing import HelpFormatter
 from pivot_gym.io import write_json
+from pivot_gym.openmp import sleep_idle_openmp_threads
 
 __all__ = ["VEC_ENVS", "TrainingStopped", "main", "make_train_env", "resolve_vec_env", "train"]
 
@@ -472,6 +473,7 @@ _positive_int, _nonnegative_int = _int_at_least(1), _int_at_least(0)
 
 
 def main(argv: list[str] | None = None) -> int:
+    sleep_idle_openmp_threads()  # effective in a fresh process, before torch or numba's parallel layer loads
     parser = argparse.ArgumentParser(
         prog="pivot-gym train",
         description="Train PPO or SAC (stable-baselines3) on PivotEnv-v0: VecNormalize statistics saved with the "

@@ -111,6 +111,9 @@ def main(argv: list[str] | None = None) -> int:
         close = difflib.get_close_matches(name, COMMANDS, n=1)
         suggestion = f"; did you mean {close[0]!r}?" if close else ""
         parser.error(f"unknown command {name!r}{suggestion} (choose from {', '.join(COMMANDS)})")  # exits 2
+    from pivot_gym.openmp import sleep_idle_openmp_threads
+
+    sleep_idle_openmp_threads()  # before the command imports numba's parallel layer or torch
     if kernels_need_compiling():
         print("pivot-gym: compiling physics kernels, first run only (about 10-30 s)...", file=sys.stderr, flush=True)
     try:
