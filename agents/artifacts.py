@@ -331,7 +331,7 @@ def _load_safe(run_dir: Path, prefix: str, device: str) -> TrainedAgent:
     if norm.get("norm_obs"):
         mean, var = np.asarray(norm["mean"], np.float64), np.asarray(norm["var"], np.float64)
         clip, eps = float(norm["clip_obs"]), float(norm["epsilon"])
-    frame = _frame_shape(policy.observation_space.shape, frame_stack, manifest_path)
+    frame = _frame_shape(tuple(policy.observation_space.shape or ()), frame_stack, manifest_path)
     if (
         mean is not None
         and var is not None
