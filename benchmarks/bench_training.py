@@ -14,7 +14,10 @@ Measures in one run:
     >= 95 % of 50 evaluation episodes (randomized mu_tors: agents/evaluate.py, the benchmark's protocol), checked
     every --eval-every env steps; the evaluation pauses are not counted. Median over seeds, in seconds and in P.
 Targets (issue 11): PPO <= 4.6 P, SAC <= 25 P, new/old PPO steps/s >= 4. Exit status 0 always (a measurement);
-the verdicts are printed. Thread budget: --threads (torch and numba, default 1), as `pivot-gym train`.
+the verdicts are printed. Each phase also prints the share of CPU time the hypervisor stole meanwhile
+(/proc/stat), and P is measured again at the end: on a shared virtual machine the speed can change by 2x
+within one run, and a ratio to a P of another speed means nothing. Thread budget: --threads (torch and numba,
+default 1), as `pivot-gym train`.
 """
 
 from __future__ import annotations
@@ -45,6 +48,25 @@ OLD_PPO = {
     "gae_lambda": 0.95,
     "policy_kwargs": {"net_arch": [64, 64], "log_std_init": -1.0},
 }
+
+
+def cpu_times() -> tuple[int, int] | None:
+    """(steal, total) jiffies of all CPUs from /proc/stat (Linux), or None where there is none."""
+    try:
+        with open("/proc/stat") as fh:
+            fields = [int(x) for x in fh.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+    return (fields[7] if len(fields) > 7 else 0), sum(fields[:8])
+
+
+def steal_share(start: tuple[int, int] | None) -> float | None:
+    """The share of CPU time the hypervisor took from this machine since ``start`` (a virtual machine's
+    neighbours: a varying share changes every wall time here, the yardstick's included)."""
+    end = cpu_times()
+    if start is None or end is None or end[1] <= start[1]:
+        return None
+    return round((end[0] - start[0]) / (end[1] - start[1]), 3)
 
 
 def yardstick(threads: int) -> float:
@@ -158,6 +180,9 @@ def time_to_success(
 
 
 def main(argv: list[str] | None = None) -> int:
+    from pivot_gym.openmp import sleep_idle_openmp_threads
+
+    sleep_idle_openmp_threads()  # effective in a fresh process, before torch or numba's parallel layer loads
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     parser.add_argument("--algos", nargs="*", default=["ppo", "sac"], choices=["ppo", "sac"], help="algorithms")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="training seeds (median over them)")
@@ -185,8 +210,10 @@ def main(argv: list[str] | None = None) -> int:
     results: dict[str, Any] = {"threads": args.threads}
     p = None
     if not args.skip_yardstick:
+        t0 = cpu_times()
         p = results["P_s"] = round(yardstick(args.threads), 2)
-        print(f"P (1e5 PPO steps, Pendulum-v1, 8 DummyVecEnv): {p:.1f} s", flush=True)
+        results["P_steal_share"] = steal_share(t0)
+        print(f"P (1e5 PPO steps, Pendulum-v1, 8 DummyVecEnv): {p:.1f} s{_steal(results['P_steal_share'])}", flush=True)
     if not args.skip_throughput:
         paths = ("old", "dummy", "native")
         ppo_cfg = configs.get("ppo")
@@ -201,7 +228,11 @@ def main(argv: list[str] | None = None) -> int:
         )
     for algo in args.algos:
         every = args.eval_every or DEFAULT_EVAL_EVERY[algo]
-        runs = [time_to_success(algo, s, every, args.max_steps, args.threads, configs.get(algo)) for s in args.seeds]
+        runs = []
+        for seed in args.seeds:
+            t0 = cpu_times()
+            runs.append(time_to_success(algo, seed, every, args.max_steps, args.threads, configs.get(algo)))
+            runs[-1]["steal_share"] = steal_share(t0)
         walls = [r["train_wall_s"] if r["reached"] else float("inf") for r in runs]
         steps = [r["steps"] if r["reached"] else float("inf") for r in runs]
         median_wall, median_steps = statistics.median(walls), statistics.median(steps)
@@ -209,7 +240,7 @@ def main(argv: list[str] | None = None) -> int:
         line = (
             f"{algo.upper()} to >= {SUCCESS:.0%} success ({EVAL_EPISODES} episodes, randomized mu_tors), median "
             f"of seeds {args.seeds}: {median_steps:.0f} steps, {median_wall:.1f} s (per seed: "
-            + ", ".join(f"{w:.1f} s" for w in walls)
+            + ", ".join(f"{w:.1f} s{_steal(r['steal_share'])}" for w, r in zip(walls, runs, strict=True))
             + ")"
         )
         if p is not None:
@@ -217,9 +248,24 @@ def main(argv: list[str] | None = None) -> int:
             verdict = "meets" if ratio is not None and ratio <= TARGET_P[algo] else "misses"
             line += f" = {ratio} P ({verdict} <= {TARGET_P[algo]} P)"
         print(line, flush=True)
+    if p is not None and args.algos:
+        # The yardstick again at the end: on a shared virtual machine the speed can change within one run.
+        t0 = cpu_times()
+        p_end = results["P_end_s"] = round(yardstick(args.threads), 2)
+        results["P_end_steal_share"] = steal_share(t0)
+        drift = abs(p_end - p) / p
+        print(
+            f"P again at the end: {p_end:.1f} s{_steal(results['P_end_steal_share'])}"
+            + (f": {drift:.0%} off the first, so the ratios above are not reliable" if drift > 0.15 else ""),
+            flush=True,
+        )
     if args.json is not None:
         args.json.write_text(json.dumps(results, indent=1, default=str))
     return 0
+
+
+def _steal(share: float | None) -> str:
+    return "" if share is None else f" [steal {share:.0%}]"
 
 
 if __name__ == "__main__":
