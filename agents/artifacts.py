@@ -50,7 +50,7 @@ MANIFEST_FILE = "manifest.json"
 FORMAT = "pivot-gym-policy/1"
 # Config keys that change what the policy observes, recorded in the manifest. TrainedAgent stacks frames itself
 # (as VecFrameStack over VecNormalize); a policy trained with an env_wrapper is refused (its wrapper is code).
-OBSERVATION_WRAPPERS = ("env_wrapper", "frame_stack")
+OBSERVATION_WRAPPERS = ("env_wrapper", "frame_stack", "residual")
 
 
 class PolicyFileError(ValueError):
@@ -219,7 +219,9 @@ class TrainedAgent:
     ``frame_stack`` k (a policy trained with rl-zoo3's key): the policy sees the last k normalized
     observations side by side, oldest first, zeros before the episode's first, as SB3's VecFrameStack
     over VecNormalize builds them; the stack is ``predict``'s state, reset where ``episode_start`` is
-    true (or when no state is given).
+    true (or when no state is given). ``residual`` (a :class:`pivot_gym.agents.residual.ResidualSpec`): the
+    policy corrects that controller's action and sees it appended to the observation; the state is then the
+    controller's memory. The two do not combine.
     """
 
     def __init__(
@@ -232,7 +234,10 @@ class TrainedAgent:
         name: str = "",
         info: dict | None = None,
         frame_stack: int | None = None,
+        residual: Any = None,
     ) -> None:
+        if frame_stack is not None and residual is not None:
+            raise ValueError("a policy with both frame_stack and residual is not supported")
         self.model = model
         self.obs_mean = obs_mean
         self.obs_var = obs_var
@@ -241,6 +246,8 @@ class TrainedAgent:
         self.name = name
         self.info = info or {}
         self.frame_stack = frame_stack
+        self.residual = residual
+        self._base = residual.base_agent() if residual is not None else None
 
     def normalize_obs(self, obs: np.ndarray) -> np.ndarray:
         if self.obs_mean is None or self.obs_var is None:
@@ -248,12 +255,20 @@ class TrainedAgent:
         norm = (obs - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon)
         return np.clip(norm, -self.clip_obs, self.clip_obs).astype(np.float32)
 
-    def policy_input(self, observation: np.ndarray, state: Any, episode_start: Any) -> tuple[np.ndarray, Any]:
-        """(what the network sees, the new state): the normalized observation, or with ``frame_stack`` the
-        stack of the last k of them (the state)."""
+    def policy_input(
+        self, observation: np.ndarray, state: Any, episode_start: Any
+    ) -> tuple[np.ndarray, Any, np.ndarray | None]:
+        """(what the network sees, the new state, the residual's controller action or None): the normalized
+        observation; with ``frame_stack`` the stack of the last k of them (the state); with ``residual`` the
+        observation with the controller's action appended (the state: the controller's memory)."""
+        if self._base is not None:
+            base, memory = self._base.predict(np.asarray(observation), state, episode_start)
+            from pivot_gym.agents.residual import augment
+
+            return self.normalize_obs(augment(np.asarray(observation), base)), memory, base
         obs = self.normalize_obs(np.asarray(observation))
         if self.frame_stack is None:
-            return obs, state
+            return obs, state, None
         rows = obs.reshape(-1, obs.shape[-1])
         n, d = rows.shape
         if not isinstance(state, np.ndarray) or state.shape != (n, self.frame_stack * d):
@@ -263,7 +278,15 @@ class TrainedAgent:
             if episode_start is not None:
                 stack[np.asarray(episode_start, dtype=bool).reshape(n)] = 0.0
         stack[:, -d:] = rows
-        return (stack if obs.ndim == 2 else stack[0]), stack
+        return (stack if obs.ndim == 2 else stack[0]), stack, None
+
+    def finish(self, actions: np.ndarray, base: np.ndarray | None) -> np.ndarray:
+        """The action applied: the network's, or for a residual policy the controller's plus the correction."""
+        if base is None:
+            return actions
+        from pivot_gym.agents.residual import combine
+
+        return combine(np.asarray(base).reshape(np.shape(actions)), actions, self.residual.scale)
 
     def predict(
         self,
@@ -272,13 +295,13 @@ class TrainedAgent:
         episode_start: Any = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, Any]:
-        if self.frame_stack is None:
+        if self.frame_stack is None and self.residual is None:
             return self.model.predict(
                 self.normalize_obs(np.asarray(observation)), state, episode_start, deterministic=deterministic
             )
-        inputs, stack = self.policy_input(observation, state, episode_start)
+        inputs, new_state, base = self.policy_input(observation, state, episode_start)
         actions, _ = self.model.predict(inputs, None, episode_start, deterministic=deterministic)
-        return actions, stack
+        return self.finish(actions, base), new_state
 
 
 def _read_json(path: Path) -> dict[str, Any]:
@@ -309,6 +332,7 @@ def _load_safe(run_dir: Path, prefix: str, device: str) -> TrainedAgent:
     whole = isinstance(frame_stack, int) and not isinstance(frame_stack, bool)
     if frame_stack is not None and (not whole or frame_stack < 1):
         raise PolicyFileError(f"{manifest_path}: frame_stack {frame_stack!r} is not a whole number >= 1")
+    residual = _residual(manifest.get("residual"), manifest_path)
     algo = manifest.get("algo")
     if algo not in ALGOS:
         raise PolicyFileError(f"{manifest_path}: unknown algorithm {algo!r}; expected one of {list(ALGOS)}")
@@ -340,7 +364,22 @@ def _load_safe(run_dir: Path, prefix: str, device: str) -> TrainedAgent:
         raise PolicyFileError(f"{run_dir / f'{prefix}{NORM_JSON}'}: statistics do not fit the observation space")
     info_path = run_dir / INFO_FILE
     info = json.loads(info_path.read_text()) if info_path.exists() else {}
-    return TrainedAgent(policy, mean, var, clip, eps, name=algo, info=info, frame_stack=frame_stack)
+    try:
+        return TrainedAgent(policy, mean, var, clip, eps, algo, info, frame_stack=frame_stack, residual=residual)
+    except ValueError as exc:
+        raise PolicyFileError(f"{manifest_path}: {exc}") from None
+
+
+def _residual(value: Any, where: Path) -> Any:
+    """The residual spec a policy was trained with (None: a plain policy)."""
+    if not value:
+        return None
+    from pivot_gym.agents.residual import ResidualSpec
+
+    try:
+        return ResidualSpec.from_mapping(f"{where}: residual", value)
+    except ValueError as exc:
+        raise PolicyFileError(str(exc)) from None
 
 
 def _frame_shape(shape: tuple[int, ...], frame_stack: int | None, where: Path) -> tuple[int, ...]:
@@ -369,8 +408,10 @@ def _load_pickled(run_dir: Path, prefix: str, device: str) -> TrainedAgent:
             vn = pickle.load(fh)  # VecNormalize pickles without its venv; trusted by the caller
         if vn.norm_obs:
             mean, var, clip, eps = vn.obs_rms.mean, vn.obs_rms.var, vn.clip_obs, vn.epsilon
-    frame_stack = (info.get("run_config") or {}).get("frame_stack") or None
-    return TrainedAgent(model, mean, var, clip, eps, name=algo, info=info, frame_stack=frame_stack)
+    run_config = info.get("run_config") or {}
+    frame_stack = run_config.get("frame_stack") or None
+    residual = _residual(run_config.get("residual"), info_path)
+    return TrainedAgent(model, mean, var, clip, eps, algo, info, frame_stack=frame_stack, residual=residual)
 
 
 def _zoo_folder(run_dir: Path, prefix: str) -> Any:

@@ -45,6 +45,8 @@ __all__ = [
 ALGOS = ("ppo", "sac")
 # Zoo keys that are not algorithm arguments and that `pivot-gym train` implements.
 ZOO_KEYS = {"n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "env_wrapper", "callback", "frame_stack"}
+# pivot-gym's own keys (rl_zoo3.train does not know them): residual = a policy correcting a scripted controller.
+PIVOT_KEYS = {"residual"}
 # Zoo keys that `pivot-gym train` does not implement (they would silently do nothing), with the reason.
 UNSUPPORTED_ZOO_KEYS = {
     "vec_env_wrapper": "pivot-gym train's VecEnv stack is fixed (VecNormalize, then frame_stack); "
@@ -209,6 +211,8 @@ class TrainConfig:
     env_wrapper: list[tuple[str, dict[str, Any]]] = field(default_factory=list)
     callback: list[tuple[str, dict[str, Any]]] = field(default_factory=list)
     frame_stack: int | None = None
+    # residual: the controller the policy corrects (agents/residual.py), with the env's period and force limit
+    residual: Any = None
 
     def make_env_wrapper(self) -> Callable[[Any], Any] | None:
         """One callable applying every env_wrapper in order (SB3's make_vec_env wrapper_class), or None."""
@@ -339,7 +343,7 @@ def load_train_config(algo: str, path: str | Path | None = None, env_id: str = "
     for key in ("n_timesteps", "policy"):
         if key not in section:
             raise ConfigError(f"{file}: missing required key {key!r} under {env_id!r}")
-    zoo = {key: section.pop(key) for key in list(section) if key in ZOO_KEYS}
+    zoo = {key: section.pop(key) for key in list(section) if key in ZOO_KEYS | PIVOT_KEYS}
     check_algo_kwargs(algo, section, f"{file}: {env_id}")
     section.update(zoo)
     policy = section.pop("policy")
@@ -360,6 +364,9 @@ def load_train_config(algo: str, path: str | Path | None = None, env_id: str = "
         frame_stack = _whole_number(f"{file}: {env_id}.frame_stack", frame_stack, 1, MAX_FRAME_STACK)
     else:
         frame_stack = None
+    residual = _residual_spec(f"{file}: {env_id}.residual", section.pop("residual", None), env_id, env_kwargs)
+    if residual is not None and (frame_stack is not None or zoo_classes["env_wrapper"]):
+        raise ConfigError(f"{file}: {env_id}.residual does not combine with frame_stack or env_wrapper")
     cfg = TrainConfig(
         algo=algo,
         env_id=env_id,
@@ -373,9 +380,37 @@ def load_train_config(algo: str, path: str | Path | None = None, env_id: str = "
         env_wrapper=zoo_classes["env_wrapper"],
         callback=zoo_classes["callback"],
         frame_stack=frame_stack,
+        residual=residual,
     )
     try_config(cfg)
     return cfg
+
+
+def _residual_spec(where: str, value: Any, env_id: str, env_kwargs: dict[str, Any]) -> Any:
+    """The residual spec of a config (None without the key), with the env's control period and force limit."""
+    if value is None or value is False:
+        return None
+    import gymnasium as gym
+
+    import pivot_gym  # noqa: F401  (registers the env ids)
+    from pivot_gym.agents.residual import ResidualSpec
+
+    if not isinstance(value, dict) or set(value) - {"controller", "scale"}:
+        raise ConfigError(f"{where}: expected a mapping with keys controller, scale; got {value!r}")
+    try:
+        config = getattr(gym.make(env_id, **env_kwargs).unwrapped, "config", None)
+    except (TypeError, ValueError, gym.error.Error) as exc:
+        raise ConfigError(f"{where}: env_kwargs: {exc}") from None
+    if config is None:
+        raise ConfigError(f"{where}: {env_id!r} is not a pivot-gym env (the controller needs its settings)")
+    if not config.normalized_action:
+        raise ConfigError(f"{where}: needs the normalized action (normalized_action=True)")
+    try:
+        return ResidualSpec.from_mapping(
+            where, {**value, "control_period": config.control_period, "force_limit": config.force_limit}
+        )
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
 
 
 def try_config(cfg: TrainConfig) -> None:
@@ -406,6 +441,10 @@ def try_config(cfg: TrainConfig) -> None:
         raise ConfigError(f"{cfg.source}: {cfg.env_id}.env_wrapper: {type(exc).__name__}: {exc}") from None
     # n_envs envs, as training will have: SB3 sizes its buffers (and checks batch sizes) by them.
     venv: Any = DummyVecEnv([lambda: first] + [make] * (cfg.n_envs - 1))
+    if cfg.residual is not None:
+        from pivot_gym.agents.residual import ResidualVecEnv
+
+        venv = ResidualVecEnv(venv, cfg.residual)
     if cfg.frame_stack is not None:
         from stable_baselines3.common.vec_env import VecFrameStack
 

@@ -109,6 +109,7 @@ def config_record(cfg: Any, seed: int) -> dict[str, Any]:
             for key in ("env_wrapper", "callback", "frame_stack")
             if getattr(cfg, key, None)
         },
+        **({"residual": cfg.residual.to_json()} if getattr(cfg, "residual", None) is not None else {}),
     }
 
 

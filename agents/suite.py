@@ -340,7 +340,7 @@ class FastPolicy:
         import torch
 
         policy = self.policy
-        inputs, state = self.agent.policy_input(np.asarray(observation), state, episode_start)
+        inputs, state, base = self.agent.policy_input(np.asarray(observation), state, episode_start)
         obs, _ = policy.obs_to_tensor(inputs)
         with torch.no_grad():
             actions = self._act(obs)
@@ -349,7 +349,7 @@ class FastPolicy:
             actions = policy.unscale_action(actions)
         else:
             actions = np.clip(actions, policy.action_space.low, policy.action_space.high)
-        return actions, state
+        return self.agent.finish(actions, base), state
 
 
 def _trained_factory(run_dir: Path, trust: bool) -> AgentFactory:

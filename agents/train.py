@@ -159,6 +159,15 @@ def _stack(env: Any, cfg: TrainConfig) -> Any:
     return VecFrameStack(env, cfg.frame_stack)
 
 
+def _residual(env: Any, cfg: TrainConfig) -> Any:
+    """The env under a residual policy's correction (agents/residual.py), below VecNormalize."""
+    if cfg.residual is None:
+        return env
+    from pivot_gym.agents.residual import ResidualVecEnv
+
+    return ResidualVecEnv(env, cfg.residual)
+
+
 def _env_record(cfg: TrainConfig) -> dict[str, Any]:
     """The env a saved policy expects (the manifest's "env"); zoo wrappers and stacking recorded where used."""
     record: dict[str, Any] = {"env_id": cfg.env_id, "env_kwargs": cfg.env_kwargs}
@@ -166,6 +175,8 @@ def _env_record(cfg: TrainConfig) -> dict[str, Any]:
         record["env_wrapper"] = [[name, kwargs] for name, kwargs in cfg.env_wrapper]
     if cfg.frame_stack is not None:
         record["frame_stack"] = cfg.frame_stack
+    if cfg.residual is not None:
+        record["residual"] = cfg.residual.to_json()
     return record
 
 
@@ -244,6 +255,7 @@ def _make_callbacks(
             cfg.env_kwargs,
             cfg.make_env_wrapper(),
         )
+        eval_env = _residual(eval_env, cfg)
         if vec_norm is not None and cfg.normalize is not None:
             # Frozen statistics, synchronized from the training env at every evaluation.
             eval_env = VecNormalize(
@@ -360,6 +372,7 @@ def train(
 
     thread_counts = _set_threads(threads)
     env = make_train_env(vec_env, cfg.env_id, cfg.n_envs, seed, cfg.env_kwargs, cfg.make_env_wrapper())
+    env = _residual(env, cfg)
     vec_norm = None
     algo_cls = algo_class(cfg.algo)
     if save is None:

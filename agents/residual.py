@@ -1,0 +1,142 @@
+"""Residual policies: a learned correction on top of a scripted controller.
+
+The applied action is ``clip(a_controller + scale * clip(a_policy, -1, 1), -1, 1)`` in PivotEnv-v0's
+normalized action space, and the policy observes the env's observation with the controller's action
+appended (11 values). A policy whose output is near 0 (PPO's initial action head) therefore starts as
+the controller, and learning only has to find what the controller gets wrong (Silver et al. 2018,
+"Residual Policy Learning"; Johannink et al. 2019, "Residual Reinforcement Learning for Robot Control").
+
+The controller is built from the residual spec alone (nominal Table 3.1 plant knowledge, the spec's
+control period and force limit), never from the env, in training (:class:`ResidualVecEnv`, an SB3
+``VecEnvWrapper`` under ``VecNormalize``) and in evaluation (:class:`pivot_gym.agents.artifacts.TrainedAgent`),
+so the policy sees at evaluation the controller it was trained with.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+__all__ = ["CONTROLLERS", "ResidualSpec", "ResidualVecEnv", "augment", "combine"]
+
+# The controllers a residual can sit on: the adaptive one (section 4.1) and the model-free one (section 4.2).
+CONTROLLERS = ("adaptive", "model-free")
+
+
+@dataclasses.dataclass(frozen=True)
+class ResidualSpec:
+    """controller: one of CONTROLLERS; scale: the correction's reach in normalized action units (0.2 = +-0.2,
+    i.e. +-5 N at the default 50 N limit); control_period s and force_limit N: the env's (the controller's
+    own settings must match the env it acts in)."""
+
+    controller: str = "adaptive"
+    scale: float = 0.2
+    control_period: float = 0.01
+    force_limit: float = 50.0
+
+    def __post_init__(self) -> None:
+        if self.controller not in CONTROLLERS:
+            raise ValueError(f"residual.controller must be one of {list(CONTROLLERS)}, got {self.controller!r}")
+        for name, high in (("scale", 2.0), ("control_period", math.inf), ("force_limit", math.inf)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 < value <= high:
+                raise ValueError(f"residual.{name} must be a number in (0, {high:g}], got {value!r}")
+
+    @classmethod
+    def from_mapping(cls, where: str, value: Any) -> ResidualSpec:
+        """From a config's or manifest's mapping; an unknown key raises naming it."""
+        if isinstance(value, ResidualSpec):
+            return value
+        if not isinstance(value, Mapping):
+            raise ValueError(f"{where}: expected a mapping (controller, scale), got {value!r}")
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(value) - known)
+        if unknown:
+            raise ValueError(f"{where}: unknown key(s) {unknown}; known: {sorted(known)}")
+        try:
+            return cls(**dict(value))
+        except ValueError as exc:
+            raise ValueError(f"{where}: {exc}") from None
+
+    def to_json(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def base_agent(self) -> Any:
+        """The controller as a batched agent (state per row; rows restart where episode_start is true)."""
+        from pivot_gym.baselines.agents import make_agent
+        from pivot_gym.baselines.known import KnownPlant
+        from pivot_gym.params import THESIS_TABLE_3_1
+
+        settings: dict[str, Any] = {
+            "control_period": self.control_period,
+            "force_limit": self.force_limit,
+            "normalized_action": True,
+        }
+        if self.controller == "adaptive":  # the nominal object and contact, whatever an episode draws
+            settings["known"] = KnownPlant.from_plant(THESIS_TABLE_3_1)
+        return make_agent(self.controller, None, **settings)
+
+
+def combine(base: np.ndarray, correction: np.ndarray, scale: float) -> np.ndarray:
+    """The applied normalized action: the controller's plus the scaled correction, in [-1, 1]."""
+    out = np.asarray(base, np.float32) + np.float32(scale) * np.clip(np.asarray(correction, np.float32), -1.0, 1.0)
+    return np.clip(out, -1.0, 1.0).astype(np.float32)
+
+
+def augment(obs: np.ndarray, base: np.ndarray) -> np.ndarray:
+    """The policy's observation: the env's with the controller's action appended (last axis)."""
+    obs = np.asarray(obs, np.float32)
+    return np.concatenate([obs, np.asarray(base, np.float32).reshape(*obs.shape[:-1], 1)], axis=-1)
+
+
+def _vec_env_wrapper() -> type:
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    return VecEnvWrapper
+
+
+class ResidualVecEnv(_vec_env_wrapper()):  # type: ignore[misc]
+    """An SB3 VecEnv whose actions are corrections to ``spec``'s controller and whose observations carry the
+    controller's action (see the module docstring). Put it directly over the env, under VecNormalize: the
+    controller reads raw observations. Terminal observations in ``infos`` are augmented with the action the
+    controller would take there (the episode's state, not a restarted one), for bootstrapping."""
+
+    def __init__(self, venv: Any, spec: ResidualSpec) -> None:
+        import gymnasium as gym
+
+        space = venv.observation_space
+        low = np.append(space.low, -1.0).astype(np.float32)
+        high = np.append(space.high, 1.0).astype(np.float32)
+        super().__init__(venv, observation_space=gym.spaces.Box(low, high, dtype=np.float32))
+        self.spec = spec
+        self.agent = spec.base_agent()
+        self._state: Any = None
+        self._base = np.zeros((venv.num_envs, 1), np.float32)
+
+    def reset(self) -> np.ndarray:
+        obs = self.venv.reset()
+        self._base, self._state = self.agent.predict(obs, None, None)
+        return augment(obs, self._base)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self.venv.step_async(combine(self._base, np.asarray(actions).reshape(self.num_envs, 1), self.spec.scale))
+
+    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
+        obs, rewards, dones, infos = self.venv.step_wait()
+        dones = np.asarray(dones, dtype=bool)
+        if dones.any():
+            last = np.asarray(obs, np.float32).copy()
+            rows = np.flatnonzero(dones)
+            for i in rows:
+                if "terminal_observation" in infos[i]:
+                    last[i] = infos[i]["terminal_observation"]
+            base_last, _ = self.agent.predict(last, self._state, None)  # continues the ended episodes
+            for i in rows:
+                if "terminal_observation" in infos[i]:
+                    infos[i]["terminal_observation"] = augment(last[i], base_last[i])
+        self._base, self._state = self.agent.predict(obs, self._state, dones)
+        return augment(obs, self._base), rewards, dones, infos

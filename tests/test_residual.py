@@ -1,0 +1,133 @@
+"""Residual policies (agents/residual.py): the controller under a zero correction is the controller, the
+correction is bounded, training and evaluation put the same controller under the policy, bad specs are named."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from pivot_gym.agents.artifacts import load_trained
+from pivot_gym.agents.config import ConfigError, load_train_config
+from pivot_gym.agents.residual import ResidualSpec, ResidualVecEnv, augment, combine
+from pivot_gym.agents.suite import FastPolicy
+from pivot_gym.agents.train import train
+from pivot_gym.agents.vec_env import make_pivot_vec_env
+from pivot_gym.baselines.agents import adaptive_agent
+from pivot_gym.baselines.known import KnownPlant
+from pivot_gym.params import THESIS_TABLE_3_1
+
+STEPS = 650  # past the 600-step time limit: autoresets included
+
+
+def test_a_zero_correction_is_the_adaptive_controller_step_for_step():
+    """The same episodes (seed 3, 3 envs) under the residual env with zero corrections and under the adaptive
+    controller alone (nominal plant knowledge): identical observations, rewards and dones, through autoresets."""
+    spec = ResidualSpec()
+    residual = ResidualVecEnv(make_pivot_vec_env("PivotEnv-v0", n_envs=3, seed=3), spec)
+    plain = make_pivot_vec_env("PivotEnv-v0", n_envs=3, seed=3)
+    controller = adaptive_agent(None, known=KnownPlant.from_plant(THESIS_TABLE_3_1))
+    aug, obs = residual.reset(), plain.reset()
+    state, start, ended = None, None, 0
+    for _ in range(STEPS):
+        np.testing.assert_array_equal(aug[:, :-1], obs)
+        action, state = controller.predict(obs, state, start)
+        np.testing.assert_array_equal(aug[:, -1:], action)  # the controller's action is what the policy sees
+        aug, r1, d1, infos = residual.step(np.zeros((3, 1), np.float32))
+        obs, r2, d2, plain_infos = plain.step(action)
+        np.testing.assert_array_equal(r1, r2)
+        np.testing.assert_array_equal(d1, d2)
+        for i in np.flatnonzero(d1):
+            terminal = infos[i]["terminal_observation"]
+            assert terminal.shape == (11,)
+            np.testing.assert_array_equal(terminal[:-1], plain_infos[i]["terminal_observation"])
+            assert infos[i]["is_success"] == plain_infos[i]["is_success"]
+        ended += int(d1.sum())
+        start = d2
+    assert ended >= 3
+
+
+def test_the_correction_is_bounded_by_the_scale_and_the_action_range():
+    base = np.array([[0.0], [0.95], [-0.9]], np.float32)
+    np.testing.assert_allclose(combine(base, np.array([[5.0], [1.0], [-1.0]]), 0.2), [[0.2], [1.0], [-1.0]], rtol=1e-6)
+    assert combine(base, np.zeros((3, 1)), 0.2).dtype == np.float32
+    assert augment(np.zeros((2, 10)), np.ones((2, 1))).shape == (2, 11)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"controller": "pid"}, r"residual.controller must be one of \['adaptive', 'model-free'\], got 'pid'"),
+        ({"scale": 0.0}, r"residual.scale must be a number in \(0, 2\], got 0.0"),
+        ({"scale": float("nan")}, r"residual.scale must be a number in \(0, 2\], got nan"),
+        ({"scale": True}, r"residual.scale must be a number in \(0, 2\], got True"),
+    ],
+)
+def test_a_bad_spec_is_named(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        ResidualSpec(**kwargs)
+
+
+def _config(tmp_path: Path, residual: str, extra: str = "", env_kwargs: str = "") -> Path:
+    path = tmp_path / "residual.yml"
+    path.write_text(
+        "PivotEnv-v0:\n  n_envs: 2\n  n_timesteps: 256\n  policy: MlpPolicy\n  normalize: true\n"
+        f"  residual: {residual}\n  n_steps: 64\n  batch_size: 64\n  n_epochs: 1\n"
+        "  policy_kwargs: {net_arch: [16, 16]}\n" + extra + env_kwargs
+    )
+    return path
+
+
+@pytest.mark.parametrize(
+    ("residual", "extra", "match"),
+    [
+        ("{controller: adaptive, gain: 2}", "", r"residual: expected a mapping with keys controller, scale"),
+        ("{controller: pid}", "", r"residual.controller must be one of"),
+        ("{controller: adaptive}", "  frame_stack: 2\n", r"residual does not combine with frame_stack"),
+        ("{controller: adaptive}", "  env_kwargs: {normalized_action: false}\n", r"needs the normalized action"),
+    ],
+)
+def test_a_bad_residual_config_is_named(tmp_path, residual, extra, match):
+    with pytest.raises(ConfigError, match=match):
+        load_train_config("ppo", _config(tmp_path, residual, extra))
+
+
+@pytest.fixture(scope="module")
+def residual_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("residual")
+    cfg = load_train_config("ppo", _config(tmp, "{controller: adaptive, scale: 0.3}"))
+    assert cfg.residual == ResidualSpec("adaptive", 0.3, 0.01, 50.0)  # the env's period and force limit
+    info = train(cfg, tmp / "run", timesteps=256, eval_freq=128, eval_episodes=2, progress_bar=False)
+    assert info["run_config"]["residual"]["scale"] == 0.3
+    return tmp / "run"
+
+
+def test_a_residual_policy_acts_in_evaluation_as_in_training(residual_run):
+    """Loaded from the safe form, the policy gets what ResidualVecEnv + VecNormalize gave it in training and its
+    action is the controller's plus the correction, across an episode boundary; FastPolicy agrees bit for bit."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    agent = load_trained(residual_run)
+    assert agent.residual == ResidualSpec("adaptive", 0.3, 0.01, 50.0)
+    fast = FastPolicy(agent)
+    model = PPO.load(residual_run / "model.zip", device="cpu")
+    venv = ResidualVecEnv(make_pivot_vec_env("PivotEnv-v0", n_envs=2, seed=8), agent.residual)
+    norm = VecNormalize.load(str(residual_run / "vecnormalize.pkl"), venv)
+    norm.training = False
+    seen = norm.reset()
+    state = fast_state = None
+    start = np.ones(2, dtype=bool)
+    for _ in range(STEPS):
+        raw = norm.get_original_obs()
+        correction, _ = model.predict(seen, deterministic=True)
+        expected = combine(raw[:, -1:], correction, 0.3)
+        actual, state = agent.predict(raw[:, :-1], state, start, deterministic=True)
+        quick, fast_state = fast.predict(raw[:, :-1], fast_state, start, deterministic=True)
+        np.testing.assert_array_equal(actual, expected)
+        np.testing.assert_array_equal(quick, actual)
+        seen, _, start, _ = norm.step(correction)
+    assert agent.predict(np.zeros(10, np.float32))[0].shape == (1,)  # one observation, as SB3 takes it
