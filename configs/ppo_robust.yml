@@ -1,16 +1,18 @@
-# Robust PPO (issue 13): PivotEnvRealistic-v0 (sensors, actuator, disturbances, drift: pivot_gym/presets.py)
-# with mu_tors randomized wider than PivotEnv-v0's 0.5e-3-1.0e-3, so the benchmark's low (0.4e-3) and high
-# (1.25e-3) conditions lie inside the training range. A curriculum of two stages: the ideal-sim policy first,
-# then this file from its weights:
-#   pivot-gym train --algo ppo --env PivotEnvRealistic-v0 --config configs/ppo_robust.yml \
-#       --init-from agents/pretrained/ppo --seed 0 --out runs/robust-ppo/seed0
+# Robust PPO (issue 13): a residual policy on the adaptive controller (agents/residual.py), trained from scratch
+# with every sim-to-real factor randomized from its ideal end to the realistic preset's far end (the benchmark's
+# single-factor conditions are corners of this box). The policy sees the observation and the controller's
+# action, and adds at most +-0.1 (normalized: +-2.5 N at the 50 N limit) to it (0.05, 0.2 and 0.3 were worse:
+# docs/training.md). pivot-gym train only (rl_zoo3 has no residual):
+#   pivot-gym train --algo ppo --env PivotEnvRealistic-v0 --config configs/ppo_robust.yml --seed 0 \
+#       --out runs/robust-ppo/seed0
 PivotEnvRealistic-v0:
   n_envs: 32
-  n_timesteps: !!float 1.5e5  # the learning rate decays to 0 over it: the success criterion needs a settled policy
+  n_timesteps: !!float 1e6   # the learning rate decays to 0 over it
   policy: MlpPolicy
   normalize: true
-  n_steps: 64              # 32 x 64 = 2048 steps per update, as the ideal config
-  batch_size: 512
+  residual: {controller: adaptive, scale: 0.1}
+  n_steps: 64              # 32 x 64 = 2048 steps per update
+  batch_size: 256
   n_epochs: 10
   gamma: 0.99
   gae_lambda: 0.95
@@ -19,15 +21,29 @@ PivotEnvRealistic-v0:
   ent_coef: 0.0
   max_grad_norm: 0.5
   policy_kwargs:
-    net_arch: [64, 64]     # must equal the --init-from policy's
-    log_std_init: -1.0     # replaced by the initial policy's when --init-from is given
+    net_arch: [64, 64]
+    log_std_init: -1.0
   env_kwargs:
-    # randomize replaces the preset's whole mapping (gym.make merges keyword arguments one level deep), so the
-    # preset's physical ranges are restated here; tests/test_train_config.py checks they equal presets.py's.
+    # Each section replaces the preset's (gym.make merges keyword arguments one level deep), so every range is
+    # restated from 0 (or the ideal value) up to the preset's upper end; tests/test_curriculum.py checks it.
     randomize:
-      mass: [0.04365, 0.05335]          # kg, Table 3.1 +-10 %
-      l_center: [0.10998, 0.13442]      # m, Table 3.1 +-10 %
-      inertia: [0.0009576, 0.0011704]   # kg m^2, Table 3.1 +-10 %
+      mass: [0.04365, 0.05335]          # kg, Table 3.1 +-10 %, as the preset
+      l_center: [0.10998, 0.13442]      # m
+      inertia: [0.0009576, 0.0011704]   # kg m^2
       mu: [0.40, 0.55]
       gamma: [0.25, 0.3333333333333333]
-      mu_tors: [0.35e-3, 1.35e-3]       # m N^-gamma: the preset's 0.5e-3-1.0e-3 widened past low and high
+      mu_tors: [0.35e-3, 1.35e-3]       # m N^-gamma: past the benchmark's low (0.4e-3) and high (1.25e-3)
+    sensors:                            # rad, rad/s, m, m/s, N; latency and sample period in s
+      angle: {sigma: [0.0, 0.008726646259971648], bias: [-0.008726646259971648, 0.008726646259971648],
+              latency: [0.0, 0.03], sample_period: [0.01, 0.033]}
+      rate: {sigma: [0.0, 0.08726646259971647], latency: [0.0, 0.03], sample_period: [0.01, 0.033]}
+      slip: {sigma: [0.0, 1.0e-4], quantization: [0.0, 1.0e-5], latency: [0.0, 0.04], sample_period: [0.01, 0.033]}
+      slip_rate: {sigma: [0.0, 2.0e-3], latency: [0.0, 0.04], sample_period: [0.01, 0.033]}
+      force: {sigma: [0.0, 0.2], quantization: [0.0, 0.2], latency: [0.0, 0.01]}
+    actuator:
+      dead_time: [0.0, 0.004]           # s
+      tau: [0.0, 0.03]                  # s
+      rate_limit: [100.0, 1000.0]       # N/s: 1000 N/s (10 N per 10 ms period) is nearly no limit here
+      quantization: [0.0, 0.2]          # N
+      gain: [0.9, 1.1]
+      offset: [-0.5, 0.5]               # N

@@ -79,8 +79,8 @@ def test_an_init_policy_that_does_not_fit_is_refused_before_training(tmp_path):
     assert not (tmp_path / "b").exists() and not (tmp_path / "c").exists() and not (tmp_path / "d").exists()
 
 
-def test_the_robust_config_restates_the_realistic_preset_and_widens_only_mu_tors():
-    path = CONFIG_DIR / "ppo_robust.yml"
+def test_the_finetune_config_restates_the_realistic_preset_and_widens_only_mu_tors():
+    path = CONFIG_DIR / "ppo_finetune_realistic.yml"
     cfg = load_train_config("ppo", path, REALISTIC_ID)
     ranges = cfg.env_kwargs["randomize"]
     preset = REALISTIC_KWARGS["randomize"]
@@ -92,3 +92,42 @@ def test_the_robust_config_restates_the_realistic_preset_and_widens_only_mu_tors
             np.testing.assert_allclose(ranges[key], (low, high), rtol=1e-9, err_msg=key)
     assert set(cfg.env_kwargs) == {"randomize"}  # sensors, actuator, disturbances, drift: the preset's own
     assert yaml.safe_load(path.read_text())  # plain YAML (rl-zoo3 reads it)
+
+
+def _ranges(section: dict) -> dict[str, tuple[float, float]]:
+    return {k: (v, v) if isinstance(v, (int, float)) else tuple(v) for k, v in section.items()}
+
+
+# The ideal value of every sim-to-real field the robust config randomizes (realism.py's defaults).
+IDEAL = {"sigma": 0.0, "bias": 0.0, "latency": 0.0, "quantization": 0.0, "sample_period": 0.01}
+IDEAL_ACTUATOR = {"dead_time": 0.0, "tau": 0.0, "quantization": 0.0, "gain": 1.0, "offset": 0.0}
+
+
+def test_the_robust_config_spans_each_factor_from_ideal_to_the_presets_far_end():
+    """configs/ppo_robust.yml (what robust-ppo ships from): a residual on the adaptive controller; every sensor and
+    actuator range holds the ideal value and reaches the preset's far end; the physical ranges are the preset's
+    with mu_tors widened past the benchmark's low and high conditions."""
+    from pivot_gym.agents.evaluate import CONDITIONS
+
+    cfg = load_train_config("ppo", CONFIG_DIR / "ppo_robust.yml", REALISTIC_ID)
+    assert cfg.residual is not None and cfg.residual.controller == "adaptive"
+    kw = cfg.env_kwargs
+    for channel, preset in REALISTIC_KWARGS["sensors"].items():
+        mine = _ranges(kw["sensors"][channel])
+        for field, (lo, hi) in _ranges(preset).items():
+            assert mine[field][0] <= IDEAL[field] <= mine[field][1], (channel, field)
+            assert mine[field][0] <= lo and mine[field][1] >= hi, (channel, field)
+    mine = _ranges(kw["actuator"])
+    for field, (lo, hi) in _ranges(REALISTIC_KWARGS["actuator"]).items():
+        if field == "rate_limit":  # no ideal value in a range (inf): from the preset's lowest to 10 N per period
+            assert mine[field][0] <= lo and mine[field][1] >= 1000.0
+            continue
+        assert mine[field][0] <= IDEAL_ACTUATOR[field] <= mine[field][1], field
+        assert mine[field][0] <= lo and mine[field][1] >= hi, field
+    physical = kw["randomize"]
+    for key, (low, high) in REALISTIC_KWARGS["randomize"].items():
+        if key == "mu_tors":
+            assert physical[key][0] < CONDITIONS["low"].mu_tors and physical[key][1] > CONDITIONS["high"].mu_tors
+        else:
+            np.testing.assert_allclose(physical[key], (low, high), rtol=1e-9, err_msg=key)
+    assert "disturbances" not in kw and "drift" not in kw  # the preset's own (they start at 0)
