@@ -44,10 +44,13 @@ def test_shipped_policies_load_and_act_without_unpickling_anything():
             import numpy as np
             from pivot_gym.agents.artifacts import load_trained
             from pivot_gym.agents.benchmark import PRETRAINED_DIR
-            for algo in ("ppo", "sac"):
+            for algo in ("ppo", "sac", "robust-ppo/seed0", "robust-ppo/seed4"):
                 agent = load_trained(PRETRAINED_DIR / algo)
-                action, _ = agent.predict(np.zeros((3, 10), np.float32))
+                obs = np.zeros((3, 10), np.float32)
+                obs[:, 0] = obs[:, 2] = 0.5  # theta, theta_ref (the residual's controller reads them)
+                action, _ = agent.predict(obs)
                 assert action.shape == (3, 1) and np.all(np.isfinite(action)), action
+                assert (agent.residual is not None) == algo.startswith("robust-ppo"), algo
             print("ok")
             """
         )
