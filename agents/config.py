@@ -40,6 +40,7 @@ __all__ = [
     "linear_schedule",
     "load_train_config",
     "load_yaml",
+    "residual_spec",
 ]
 
 ALGOS = ("ppo", "sac")
@@ -364,7 +365,7 @@ def load_train_config(algo: str, path: str | Path | None = None, env_id: str = "
         frame_stack = _whole_number(f"{file}: {env_id}.frame_stack", frame_stack, 1, MAX_FRAME_STACK)
     else:
         frame_stack = None
-    residual = _residual_spec(f"{file}: {env_id}.residual", section.pop("residual", None), env_id, env_kwargs)
+    residual = residual_spec(f"{file}: {env_id}.residual", section.pop("residual", None), env_id, env_kwargs)
     if residual is not None and (frame_stack is not None or zoo_classes["env_wrapper"]):
         raise ConfigError(f"{file}: {env_id}.residual does not combine with frame_stack or env_wrapper")
     cfg = TrainConfig(
@@ -386,8 +387,9 @@ def load_train_config(algo: str, path: str | Path | None = None, env_id: str = "
     return cfg
 
 
-def _residual_spec(where: str, value: Any, env_id: str, env_kwargs: dict[str, Any]) -> Any:
-    """The residual spec of a config (None without the key), with the env's control period and force limit."""
+def residual_spec(where: str, value: Any, env_id: str, env_kwargs: dict[str, Any]) -> Any:
+    """The residual spec of a config (None without the key), with the env's control period and force limit:
+    derived from ``env_kwargs``, so it must be derived again wherever they change (a sweep's trial)."""
     if value is None or value is False:
         return None
     import gymnasium as gym

@@ -40,6 +40,7 @@ from pivot_gym.agents.config import (
     check_algo_kwargs,
     load_train_config,
     load_yaml,
+    residual_spec,
     try_config,
 )
 from pivot_gym.argparsing import HelpFormatter
@@ -216,7 +217,11 @@ def trial_config(params: dict[str, Any], trial: dict[str, Any]) -> TrainConfig:
         env_kwargs["max_episode_steps"] = round(float(trial.get("episode_seconds", 6.0)) / period)
     hyper = {k[3:]: v for k, v in params.items() if k.startswith("hp.")}
     check_algo_kwargs(algo, hyper, "grid.hyperparams")
-    cfg = dataclasses.replace(cfg, env_kwargs=env_kwargs, algo_kwargs={**cfg.algo_kwargs, **hyper})
+    residual = cfg.residual
+    if residual is not None:  # the controller's period and force limit follow the trial's env
+        mapping = {"controller": residual.controller, "scale": residual.scale}
+        residual = residual_spec(f"{cfg.source}: residual", mapping, cfg.env_id, env_kwargs)
+    cfg = dataclasses.replace(cfg, env_kwargs=env_kwargs, algo_kwargs={**cfg.algo_kwargs, **hyper}, residual=residual)
     try_config(cfg)
     return cfg
 

@@ -131,3 +131,13 @@ def test_a_residual_policy_acts_in_evaluation_as_in_training(residual_run):
         np.testing.assert_array_equal(quick, actual)
         seen, _, start, _ = norm.step(correction)
     assert agent.predict(np.zeros(10, np.float32))[0].shape == (1,)  # one observation, as SB3 takes it
+
+
+def test_a_sweep_trial_derives_the_controllers_period_from_its_own_env(tmp_path):
+    """A sweep's control_period changes the env: the residual's controller must run at that period too."""
+    from pivot_gym.agents.sweep import trial_config
+
+    (tmp_path / "ppo.yml").write_text(_config(tmp_path, "{controller: adaptive, scale: 0.1}").read_text())
+    cfg = trial_config({"algo": "ppo", "control_period": 0.02}, {"config_dir": str(tmp_path)})
+    assert cfg.env_kwargs["control_period"] == 0.02
+    assert cfg.residual == ResidualSpec("adaptive", 0.1, 0.02, 50.0)
