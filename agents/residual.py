@@ -20,6 +20,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from stable_baselines3.common.vec_env import VecEnvWrapper
 
 __all__ = ["CONTROLLERS", "ResidualSpec", "ResidualVecEnv", "augment", "combine"]
 
@@ -49,8 +50,6 @@ class ResidualSpec:
     @classmethod
     def from_mapping(cls, where: str, value: Any) -> ResidualSpec:
         """From a config's or manifest's mapping; an unknown key raises naming it."""
-        if isinstance(value, ResidualSpec):
-            return value
         if not isinstance(value, Mapping):
             raise ValueError(f"{where}: expected a mapping (controller, scale), got {value!r}")
         known = {f.name for f in dataclasses.fields(cls)}
@@ -93,13 +92,7 @@ def augment(obs: np.ndarray, base: np.ndarray) -> np.ndarray:
     return np.concatenate([obs, np.asarray(base, np.float32).reshape(*obs.shape[:-1], 1)], axis=-1)
 
 
-def _vec_env_wrapper() -> type:
-    from stable_baselines3.common.vec_env import VecEnvWrapper
-
-    return VecEnvWrapper
-
-
-class ResidualVecEnv(_vec_env_wrapper()):  # type: ignore[misc]
+class ResidualVecEnv(VecEnvWrapper):
     """An SB3 VecEnv whose actions are corrections to ``spec``'s controller and whose observations carry the
     controller's action (see the module docstring). Put it directly over the env, under VecNormalize: the
     controller reads raw observations. Terminal observations in ``infos`` are augmented with the action the
@@ -118,7 +111,7 @@ class ResidualVecEnv(_vec_env_wrapper()):  # type: ignore[misc]
         self._base = np.zeros((venv.num_envs, 1), np.float32)
 
     def reset(self) -> np.ndarray:
-        obs = self.venv.reset()
+        obs = np.asarray(self.venv.reset())  # a Box env: one array
         self._base, self._state = self.agent.predict(obs, None, None)
         return augment(obs, self._base)
 
@@ -126,17 +119,13 @@ class ResidualVecEnv(_vec_env_wrapper()):  # type: ignore[misc]
         self.venv.step_async(combine(self._base, np.asarray(actions).reshape(self.num_envs, 1), self.spec.scale))
 
     def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
-        obs, rewards, dones, infos = self.venv.step_wait()
-        dones = np.asarray(dones, dtype=bool)
-        if dones.any():
-            last = np.asarray(obs, np.float32).copy()
-            rows = np.flatnonzero(dones)
-            for i in rows:
-                if "terminal_observation" in infos[i]:
-                    last[i] = infos[i]["terminal_observation"]
-            base_last, _ = self.agent.predict(last, self._state, None)  # continues the ended episodes
-            for i in rows:
-                if "terminal_observation" in infos[i]:
-                    infos[i]["terminal_observation"] = augment(last[i], base_last[i])
+        batch, rewards, dones, infos = self.venv.step_wait()
+        obs, dones = np.asarray(batch), np.asarray(dones, dtype=bool)
+        rows = [i for i in np.flatnonzero(dones) if "terminal_observation" in infos[i]]
+        if rows:  # the controller's action at each ended episode's last observation, continuing its state
+            last = np.stack([infos[i]["terminal_observation"] for i in rows]).astype(np.float32)
+            base_last, _ = self.agent.predict(last, self._state[rows], None)
+            for i, obs_i, base_i in zip(rows, last, base_last, strict=True):
+                infos[i]["terminal_observation"] = augment(obs_i, base_i)
         self._base, self._state = self.agent.predict(obs, self._state, dones)
         return augment(obs, self._base), rewards, dones, infos
