@@ -45,13 +45,25 @@ __all__ = [
 
 ALGOS = ("ppo", "sac")
 # Zoo keys that are not algorithm arguments and that `pivot-gym train` implements.
-ZOO_KEYS = {"n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "env_wrapper", "callback", "frame_stack"}
+ZOO_KEYS = {
+    "n_envs",
+    "n_timesteps",
+    "policy",
+    "normalize",
+    "env_kwargs",
+    "env_wrapper",
+    "vec_env_wrapper",
+    "callback",
+    "frame_stack",
+}
+# The VecEnv wrappers `pivot-gym train` applies from vec_env_wrapper (below VecNormalize, as rl-zoo3 does); the
+# rest of its VecEnv stack is fixed (VecNormalize, then frame_stack). Training-only: each takes active=False, how
+# the evaluation env carries it.
+VEC_ENV_WRAPPERS = ("pivot_gym.agents.stagger.StaggeredStart",)
 # pivot-gym's own keys (rl_zoo3.train does not know them): residual = a policy correcting a scripted controller.
 PIVOT_KEYS = {"residual"}
 # Zoo keys that `pivot-gym train` does not implement (they would silently do nothing), with the reason.
 UNSUPPORTED_ZOO_KEYS = {
-    "vec_env_wrapper": "pivot-gym train's VecEnv stack is fixed (VecNormalize, then frame_stack); "
-    "use env_wrapper or rl_zoo3.train",
     "noise_type": "action noise is for TD3/DDPG; SAC explores through its entropy term",
     "noise_std": "action noise is for TD3/DDPG; SAC explores through its entropy term",
     "monitor_kwargs": "no Monitor files are written (episode statistics go to tensorboard)",
@@ -210,6 +222,8 @@ class TrainConfig:
     # rl-zoo3 keys: gymnasium wrappers of each env and extra callbacks as (dotted class name, kwargs), in order;
     # frame_stack: VecFrameStack's n_stack (None: no stacking)
     env_wrapper: list[tuple[str, dict[str, Any]]] = field(default_factory=list)
+    # vec_env_wrapper: VecEnv wrappers under VecNormalize (one of VEC_ENV_WRAPPERS), in order
+    vec_env_wrapper: list[tuple[str, dict[str, Any]]] = field(default_factory=list)
     callback: list[tuple[str, dict[str, Any]]] = field(default_factory=list)
     frame_stack: int | None = None
     # residual: the controller the policy corrects (agents/residual.py), with the env's period and force limit
@@ -229,6 +243,17 @@ class TrainConfig:
             return env
 
         return wrap
+
+    def wrap_vec_env(self, venv: Any, evaluation: bool = False) -> Any:
+        """``venv`` under every vec_env_wrapper in order (rl-zoo3 applies them after make_vec_env, before
+        VecNormalize; so does `pivot-gym train`). ``evaluation``: the same stack, each wrapper built with
+        ``active=False`` (training-only wrappers; SB3 syncs VecNormalize only through identical stacks)."""
+        from pivot_gym.agents.zoo import import_class
+
+        for name, kwargs in self.vec_env_wrapper:
+            cls = import_class(f"{self.source}: vec_env_wrapper", name)
+            venv = cls(venv, **{**kwargs, "active": False}) if evaluation else cls(venv, **kwargs)
+        return venv
 
     def make_callbacks(self) -> list[Any]:
         """The zoo ``callback`` instances (each class built with its kwargs)."""
@@ -355,11 +380,18 @@ def load_train_config(algo: str, path: str | Path | None = None, env_id: str = "
         raise ConfigError(f"{file}: {env_id}.env_kwargs must be a mapping, got {env_kwargs!r}")
     normalize = _normalize_kwargs(f"{file}: {env_id}.normalize", section.pop("normalize", False), section.get("gamma"))
     zoo_classes = {}
-    for key in ("env_wrapper", "callback"):
+    for key in ("env_wrapper", "vec_env_wrapper", "callback"):
         try:
             zoo_classes[key] = parse_class_specs(f"{file}: {env_id}.{key}", section.pop(key, None) or [])
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
+    for name, _ in zoo_classes["vec_env_wrapper"]:
+        if name not in VEC_ENV_WRAPPERS:
+            raise ConfigError(
+                f"{file}: {env_id}.vec_env_wrapper {name!r}: pivot-gym train's VecEnv stack is fixed (VecNormalize, "
+                f"then frame_stack); the vec_env_wrappers it applies are {list(VEC_ENV_WRAPPERS)} "
+                "(use env_wrapper, or rl_zoo3.train for others)"
+            )
     frame_stack = section.pop("frame_stack", None)
     if frame_stack is not None and frame_stack is not False:
         frame_stack = _whole_number(f"{file}: {env_id}.frame_stack", frame_stack, 1, MAX_FRAME_STACK)
@@ -379,6 +411,7 @@ def load_train_config(algo: str, path: str | Path | None = None, env_id: str = "
         algo_kwargs=section,
         source=str(file),
         env_wrapper=zoo_classes["env_wrapper"],
+        vec_env_wrapper=zoo_classes["vec_env_wrapper"],
         callback=zoo_classes["callback"],
         frame_stack=frame_stack,
         residual=residual,
@@ -443,6 +476,11 @@ def try_config(cfg: TrainConfig) -> None:
         raise ConfigError(f"{cfg.source}: {cfg.env_id}.env_wrapper: {type(exc).__name__}: {exc}") from None
     # n_envs envs, as training will have: SB3 sizes its buffers (and checks batch sizes) by them.
     venv: Any = DummyVecEnv([lambda: first] + [make] * (cfg.n_envs - 1))
+    try:
+        venv = cfg.wrap_vec_env(venv)
+    except Exception as exc:  # an import failure or the wrapper's own check of its kwargs
+        venv.close()
+        raise ConfigError(f"{cfg.source}: {cfg.env_id}.vec_env_wrapper: {type(exc).__name__}: {exc}") from None
     if cfg.residual is not None:
         from pivot_gym.agents.residual import ResidualVecEnv
 

@@ -255,7 +255,7 @@ def _make_callbacks(
             cfg.env_kwargs,
             cfg.make_env_wrapper(),
         )
-        eval_env = _residual(eval_env, cfg)
+        eval_env = _residual(cfg.wrap_vec_env(eval_env, evaluation=True), cfg)
         if vec_norm is not None and cfg.normalize is not None:
             # Frozen statistics, synchronized from the training env at every evaluation.
             eval_env = VecNormalize(
@@ -372,7 +372,7 @@ def train(
 
     thread_counts = _set_threads(threads)
     env = make_train_env(vec_env, cfg.env_id, cfg.n_envs, seed, cfg.env_kwargs, cfg.make_env_wrapper())
-    env = _residual(env, cfg)
+    env = _residual(cfg.wrap_vec_env(env), cfg)  # the evaluation env's are inactive (training only)
     vec_norm = None
     algo_cls = algo_class(cfg.algo)
     if save is None:
@@ -414,6 +414,7 @@ def train(
         "env_kwargs": cfg.env_kwargs,
         "algo_kwargs": dict(cfg.algo_kwargs),
         "normalize": cfg.normalize,
+        **({"vec_env_wrapper": [[n, kw] for n, kw in cfg.vec_env_wrapper]} if cfg.vec_env_wrapper else {}),
         "run_config": record,
         **({"init_from": init["record"]} if init is not None else {}),
         "command": " ".join(["pivot-gym", "train", *sys.argv[2:]]) if sys.argv[1:2] == ["train"] else None,

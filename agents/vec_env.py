@@ -215,8 +215,9 @@ class PivotSB3VecEnv(VecEnv):
             self.render_mode = value
 
     def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any):
-        """Per-env methods: ``set_external_load(force, torque)`` (for the indexed envs only), ``render()`` (their
-        frames), ``get_wrapper_attr(name)`` (as get_attr); others raise naming the method."""
+        """Per-env methods: ``reset()`` (new episodes in the indexed envs only), ``set_external_load(force, torque)``
+        (for the indexed envs only), ``render()`` (their frames), ``get_wrapper_attr(name)`` (as get_attr); others
+        raise naming the method."""
         idx = self._indices(indices)
         if method_name == "set_external_load":
             force, torque = _two_args("set_external_load", ("force", "torque"), method_args, method_kwargs)
@@ -231,10 +232,26 @@ class PivotSB3VecEnv(VecEnv):
         if method_name == "get_wrapper_attr":
             (name,) = method_args
             return self.get_attr(name, idx)
+        if method_name == "reset" and not method_args and not method_kwargs:
+            return self._reset_envs(idx)
         raise AttributeError(
             f"PivotSB3VecEnv: env_method({method_name!r}) is not available per env "
-            "(choose set_external_load, render, get_wrapper_attr; the vector env itself is .venv)"
+            "(choose reset, set_external_load, render, get_wrapper_attr; the vector env itself is .venv)"
         )
+
+    def _reset_envs(self, idx: list[int]) -> list[tuple[np.ndarray, dict[str, Any]]]:
+        """``env_method("reset")``: start new episodes in the indexed envs only (their generators continue, as a
+        scalar env's ``reset()`` without a seed); ``(obs, info)`` per index, as DummyVecEnv's envs return them.
+        No Monitor statistics are reported for the episodes cut short (Monitor reports none on a reset either)."""
+        mask = np.zeros(self.num_envs, dtype=bool)
+        mask[idx] = True
+        obs, info = self.venv.reset(options={"reset_mask": mask})
+        obs = np.asarray(obs, dtype=self._obs_dtype)
+        self._returns[mask] = 0.0
+        self._lengths[mask] = 0
+        for i in np.flatnonzero(mask).tolist():
+            self.reset_infos[i] = _env_info(info, i)
+        return [(obs[i].copy(), self.reset_infos[i]) for i in idx]
 
     def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
         """True for the wrappers whose behaviour this adapter reproduces: Monitor (episode infos) and TimeLimit

@@ -102,6 +102,7 @@ def ppo_steps_per_s(path: str, steps: int, threads: int, config: Path | None = N
     else:
         kwargs = cfg.build_algo_kwargs()
         env = make_train_env("native" if path == "native" else "dummy", cfg.env_id, cfg.n_envs, 0, cfg.env_kwargs)
+        env = cfg.wrap_vec_env(env)  # as `pivot-gym train` (staggered starts)
     env = VecNormalize(env, gamma=kwargs.get("gamma", 0.99))
     model = PPO("MlpPolicy", env, seed=0, device="cpu", **kwargs)
     model.learn(model.n_steps * model.n_envs)  # warm-up: numba dispatch, torch's first passes

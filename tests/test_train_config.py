@@ -57,7 +57,11 @@ def test_yaml_1_1_float_spellings_are_numbers(tmp_path):
         ({"frame_stack": '"4"'}, r"frame_stack: expected a whole number, got '4'"),
         ({"frame_stack": "0"}, r"frame_stack: must be between 1 and 64, got 0"),
         ({"noise_type": "normal"}, r"noise_type: an rl-zoo3 key .* not implement \(action noise is for TD3"),
-        ({"vec_env_wrapper": "a.B"}, r"vec_env_wrapper: an rl-zoo3 key that pivot-gym train does not implement"),
+        ({"vec_env_wrapper": "a.B"}, r"vec_env_wrapper 'a.B': pivot-gym train's VecEnv stack is fixed"),
+        (
+            {"vec_env_wrapper": "{pivot_gym.agents.stagger.StaggeredStart: {bogus: 1}}"},
+            r"vec_env_wrapper: TypeError: .*bogus",
+        ),
         ({"env_wrapper": "no_such_module.Wrapper"}, r"env_wrapper: cannot import 'no_such_module.Wrapper'"),
         ({"env_wrapper": "[1]"}, r"env_wrapper: expected 'module.Class'"),
         ({"callback": "NoDots"}, r"callback: expected 'module.Class'"),

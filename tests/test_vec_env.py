@@ -98,8 +98,15 @@ def test_attributes_methods_and_wrappers() -> None:
     assert all(np.array_equal(x, y) for x, y in states)
     with pytest.raises(AttributeError, match="'plant_params'"):
         native.get_attr("plant_params")
-    with pytest.raises(AttributeError, match="'reset'"):
-        native.env_method("reset")
+    # reset() of single envs, as DummyVecEnv's env_method calls each env's reset: (obs, info), generators continued
+    (n_obs, n_info), (d_obs, d_info) = (
+        native.env_method("reset", indices=[1])[0],
+        dummy.env_method("reset", indices=[1])[0],
+    )
+    assert np.array_equal(n_obs, d_obs) and n_info["theta_0"] == d_info["theta_0"]
+    assert np.array_equal(native.step(actions)[0], dummy.step(actions)[0])
+    with pytest.raises(AttributeError, match="'seed_everything'"):
+        native.env_method("seed_everything")
     with pytest.raises(ValueError, match="every env"):
         native.set_attr("render_mode", "rgb_array", indices=[0])
     assert native.env_is_wrapped(Monitor) == dummy.env_is_wrapped(Monitor) == [True] * N
