@@ -18,6 +18,7 @@ whose hashes match is a complete policy.
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import math
 import pickle
@@ -132,9 +133,12 @@ def save_policy(
     import torch
 
     out_dir = Path(out_dir)
-    policy_path = atomic_write(
-        out_dir / f"{prefix}{POLICY_FILE}", lambda tmp: torch.save(model.policy.state_dict(), tmp)
-    )
+    # Serialized in memory first: torch.save(obj, path) names the archive's root folder after the (temporary,
+    # random) file name, so the same weights would give a different file, and SHA-256, at every save.
+    weights = io.BytesIO()
+    torch.save(model.policy.state_dict(), weights)
+    data = weights.getvalue()
+    policy_path = atomic_write(out_dir / f"{prefix}{POLICY_FILE}", lambda tmp: Path(tmp).write_bytes(data))
     norm: dict[str, Any] = {"norm_obs": False}
     if vec_normalize is not None and vec_normalize.norm_obs:
         rms = vec_normalize.obs_rms

@@ -96,6 +96,16 @@ def test_safe_form_acts_exactly_like_the_sb3_model(run_dir):
     np.testing.assert_array_equal(trusted, expected)
 
 
+def test_the_same_weights_give_the_same_policy_file(run_dir, tmp_path):
+    """policy.pt's bytes (hence its SHA-256 in manifests and benchmark provenance) depend on the weights only,
+    not on the temporary name the atomic write used."""
+    from pivot_gym.agents.artifacts import save_policy
+
+    out, model, env, _ = run_dir
+    save_policy(model, tmp_path, env, env={"env_id": "PivotEnv-v0", "env_kwargs": {}})
+    assert (tmp_path / "policy.pt").read_bytes() == (out / "policy.pt").read_bytes()
+
+
 def test_statistics_from_another_save_are_named(run_dir, tmp_path):
     out, *_ = run_dir
     import shutil
