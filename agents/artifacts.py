@@ -138,7 +138,11 @@ def save_policy(
     weights = io.BytesIO()
     torch.save(model.policy.state_dict(), weights)
     data = weights.getvalue()
-    policy_path = atomic_write(out_dir / f"{prefix}{POLICY_FILE}", lambda tmp: Path(tmp).write_bytes(data))
+
+    def write(tmp: str) -> None:
+        Path(tmp).write_bytes(data)
+
+    policy_path = atomic_write(out_dir / f"{prefix}{POLICY_FILE}", write)
     norm: dict[str, Any] = {"norm_obs": False}
     if vec_normalize is not None and vec_normalize.norm_obs:
         rms = vec_normalize.obs_rms
