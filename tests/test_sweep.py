@@ -121,7 +121,10 @@ def test_small_local_sweep_opens_no_port_and_resumes_only_the_missing_trials(tmp
     # 1. Start the sweep as a user would, and interrupt it (Ctrl-C) once some trials finished.
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent.parent)}
     proc = subprocess.Popen(
-        [sys.executable, "-m", "pivot_gym.cli", "sweep", "--config", str(path)],
+        # One trial at a time: 6 trials are still to run when the second finishes, so the interrupt below cannot
+        # come after the whole sweep (with 2 at a time a CI run once got exit 0 where 130 was expected, most
+        # likely because the sweep had already finished).
+        [sys.executable, "-m", "pivot_gym.cli", "sweep", "--config", str(path), "--max-parallel", "1"],
         env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
@@ -137,6 +140,7 @@ def test_small_local_sweep_opens_no_port_and_resumes_only_the_missing_trials(tmp
         time.sleep(0.2)
     assert saw_children  # the trials ran in child processes, which were checked too
     assert sockets == []  # a local sweep listens on no port, on no interface
+    assert proc.poll() is None, f"the sweep ended (exit {proc.returncode}) before it could be interrupted"
     os.killpg(proc.pid, signal.SIGINT)
     proc.wait(timeout=120)
     assert proc.returncode == 130  # interrupted, with a message, not a traceback
