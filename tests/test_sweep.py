@@ -121,14 +121,14 @@ def test_small_local_sweep_opens_no_port_and_resumes_only_the_missing_trials(tmp
     # 1. Start the sweep as a user would, and interrupt it (Ctrl-C) once some trials finished.
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent.parent)}
     proc = subprocess.Popen(
-        # One trial at a time: 6 trials are still to run when the second finishes, so the interrupt below cannot
-        # come after the whole sweep (with 2 at a time a CI run once got exit 0 where 130 was expected, most
-        # likely because the sweep had already finished).
-        [sys.executable, "-m", "pivot_gym.cli", "sweep", "--config", str(path), "--max-parallel", "1"],
+        [sys.executable, "-m", "pivot_gym.cli", "sweep", "--config", str(path)],
         env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         start_new_session=True,
+        # Ctrl-C as a terminal delivers it: a shell's background job (`make test &`, CI under nohup) starts with
+        # SIGINT ignored, Python then keeps it ignored, and the sweep would run to its end (exit 0).
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.monotonic() + 240
     sockets: list[str] = []
