@@ -158,13 +158,18 @@ class PivotSB3VecEnv(VecEnv):
                     "l": int(self._lengths[i]),
                     "t": round(now - self._t_start, 6),
                 }
-            obs, reset_info = self.venv.reset(options={"reset_mask": done})
-            obs = np.asarray(obs, dtype=self._obs_dtype)
-            for i in idx.tolist():
-                self.reset_infos[i] = _env_info(reset_info, i)
-            self._returns[idx] = 0.0
-            self._lengths[idx] = 0
+            obs = self._reset_rows(done)
         return obs, reward.astype(np.float32), done, infos
+
+    def _reset_rows(self, mask: np.ndarray) -> np.ndarray:
+        """New episodes in the rows of ``mask`` (their generators continue), their reset infos and Monitor counters
+        renewed; every row's observation."""
+        obs, info = self.venv.reset(options={"reset_mask": mask})
+        for i in np.flatnonzero(mask).tolist():
+            self.reset_infos[i] = _env_info(info, i)
+        self._returns[mask] = 0.0
+        self._lengths[mask] = 0
+        return np.asarray(obs, dtype=self._obs_dtype)
 
     def close(self) -> None:
         self.venv.close()
@@ -245,12 +250,7 @@ class PivotSB3VecEnv(VecEnv):
         No Monitor statistics are reported for the episodes cut short (Monitor reports none on a reset either)."""
         mask = np.zeros(self.num_envs, dtype=bool)
         mask[idx] = True
-        obs, info = self.venv.reset(options={"reset_mask": mask})
-        obs = np.asarray(obs, dtype=self._obs_dtype)
-        self._returns[mask] = 0.0
-        self._lengths[mask] = 0
-        for i in np.flatnonzero(mask).tolist():
-            self.reset_infos[i] = _env_info(info, i)
+        obs = self._reset_rows(mask)
         return [(obs[i].copy(), self.reset_infos[i]) for i in idx]
 
     def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
