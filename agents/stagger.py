@@ -75,9 +75,6 @@ class StaggeredStart(VecEnvWrapper):
         self._steps[:] = 0
         return obs
 
-    def step_async(self, actions: np.ndarray) -> None:
-        self.venv.step_async(actions)
-
     def step_wait(self) -> Any:
         obs, rewards, dones, infos = self.venv.step_wait()
         if not self._first.any():
