@@ -10,6 +10,9 @@ The controller is built from the residual spec alone (nominal Table 3.1 plant kn
 control period and force limit), never from the env, in training (:class:`ResidualVecEnv`, an SB3
 ``VecEnvWrapper`` under ``VecNormalize``) and in evaluation (:class:`pivot_gym.agents.artifacts.TrainedAgent`),
 so the policy sees at evaluation the controller it was trained with.
+
+``penalty`` (training only) subtracts ``penalty * clip(a_policy, -1, 1)**2`` from every step's reward, so a
+correction has to earn its keep: where the controller already tracks, the cheapest policy is no correction.
 """
 
 from __future__ import annotations
@@ -31,13 +34,15 @@ CONTROLLERS = ("adaptive", "model-free")
 @dataclasses.dataclass(frozen=True)
 class ResidualSpec:
     """controller: one of CONTROLLERS; scale: the correction's reach in normalized action units (0.2 = +-0.2,
-    i.e. +-5 N at the default 50 N limit); control_period s and force_limit N: the env's (the controller's
-    own settings must match the env it acts in)."""
+    i.e. +-5 N at the default 50 N limit); penalty: the training reward's cost per step of a full correction
+    (a_policy = +-1), quadratic in it, 0 for none; control_period s and force_limit N: the env's (the
+    controller's own settings must match the env it acts in)."""
 
     controller: str = "adaptive"
     scale: float = 0.2
     control_period: float = 0.01
     force_limit: float = 50.0
+    penalty: float = 0.0
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:
@@ -46,6 +51,9 @@ class ResidualSpec:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 < value <= high:
                 raise ValueError(f"residual.{name} must be a number in (0, {high:g}], got {value!r}")
+        penalty = self.penalty
+        if isinstance(penalty, bool) or not isinstance(penalty, (int, float)) or not 0.0 <= penalty <= 1.0:
+            raise ValueError(f"residual.penalty must be a number in [0, 1], got {penalty!r}")
 
     @classmethod
     def from_mapping(cls, where: str, value: Any) -> ResidualSpec:
@@ -109,6 +117,7 @@ class ResidualVecEnv(VecEnvWrapper):
         self.agent = spec.base_agent()
         self._state: Any = None
         self._base = np.zeros((venv.num_envs, 1), np.float32)
+        self._correction = np.zeros(venv.num_envs, np.float32)
 
     def reset(self) -> np.ndarray:
         obs = np.asarray(self.venv.reset())  # a Box env: one array
@@ -116,7 +125,9 @@ class ResidualVecEnv(VecEnvWrapper):
         return augment(obs, self._base)
 
     def step_async(self, actions: np.ndarray) -> None:
-        self.venv.step_async(combine(self._base, np.asarray(actions).reshape(self.num_envs, 1), self.spec.scale))
+        actions = np.asarray(actions).reshape(self.num_envs, 1)
+        self._correction = np.clip(actions[:, 0].astype(np.float32), -1.0, 1.0)
+        self.venv.step_async(combine(self._base, actions, self.spec.scale))
 
     def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
         batch, rewards, dones, infos = self.venv.step_wait()
@@ -128,4 +139,7 @@ class ResidualVecEnv(VecEnvWrapper):
             for i, obs_i, base_i in zip(rows, last, base_last, strict=True):
                 infos[i]["terminal_observation"] = augment(obs_i, base_i)
         self._base, self._state = self.agent.predict(obs, self._state, dones)
+        if self.spec.penalty:  # the Monitor statistics in infos stay the env's own return
+            rewards = np.asarray(rewards)
+            rewards = rewards - (self.spec.penalty * self._correction**2).astype(rewards.dtype)
         return augment(obs, self._base), rewards, dones, infos

@@ -57,9 +57,34 @@ def test_the_correction_is_bounded_by_the_scale_and_the_action_range():
     assert augment(np.zeros((2, 10)), np.ones((2, 1))).shape == (2, 11)
 
 
+def test_the_penalty_charges_the_square_of_the_clipped_correction_and_nothing_else():
+    """The same episodes and corrections with and without a penalty: identical observations and dones, rewards
+    lower by exactly penalty * clip(a, -1, 1)**2, and the Monitor returns in infos are the env's own."""
+    spec, charged = ResidualSpec(), ResidualSpec(penalty=0.3)
+    free = ResidualVecEnv(make_pivot_vec_env("PivotEnv-v0", n_envs=3, seed=5), spec)
+    paid = ResidualVecEnv(make_pivot_vec_env("PivotEnv-v0", n_envs=3, seed=5), charged)
+    np.testing.assert_array_equal(free.reset(), paid.reset())
+    corrections = np.random.default_rng(0).uniform(-1.5, 1.5, (STEPS, 3, 1)).astype(np.float32)
+    ended = 0
+    for action in corrections:
+        o1, r1, d1, i1 = free.step(action)
+        o2, r2, d2, i2 = paid.step(action)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(d1, d2)
+        expected = r1 - (0.3 * np.clip(action[:, 0], -1.0, 1.0) ** 2).astype(r1.dtype)
+        np.testing.assert_allclose(r2, expected, rtol=0, atol=1e-6)
+        assert r2.dtype == r1.dtype
+        for i in np.flatnonzero(d1):
+            assert i1[i]["episode"]["r"] == i2[i]["episode"]["r"]
+        ended += int(d1.sum())
+    assert ended >= 3
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
+        ({"penalty": -0.1}, r"residual.penalty must be a number in \[0, 1\], got -0.1"),
+        ({"penalty": float("nan")}, r"residual.penalty must be a number in \[0, 1\], got nan"),
         ({"controller": "pid"}, r"residual.controller must be one of \['adaptive', 'model-free'\], got 'pid'"),
         ({"scale": 0.0}, r"residual.scale must be a number in \(0, 2\], got 0.0"),
         ({"scale": float("nan")}, r"residual.scale must be a number in \(0, 2\], got nan"),
