@@ -428,10 +428,10 @@ def residual_spec(where: str, value: Any, env_id: str, env_kwargs: dict[str, Any
     import gymnasium as gym
 
     import pivot_gym  # noqa: F401  (registers the env ids)
-    from pivot_gym.agents.residual import ResidualSpec
+    from pivot_gym.agents.residual import CONFIG_KEYS, ResidualSpec
 
-    if not isinstance(value, dict) or set(value) - {"controller", "scale", "penalty"}:
-        raise ConfigError(f"{where}: expected a mapping with keys controller, scale, penalty; got {value!r}")
+    if not isinstance(value, dict) or set(value) - set(CONFIG_KEYS):
+        raise ConfigError(f"{where}: expected a mapping with keys {', '.join(CONFIG_KEYS)}; got {value!r}")
     try:
         config = getattr(gym.make(env_id, **env_kwargs).unwrapped, "config", None)
     except (TypeError, ValueError, gym.error.Error) as exc:

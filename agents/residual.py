@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
-__all__ = ["CONTROLLERS", "ResidualSpec", "ResidualVecEnv", "augment", "combine"]
+__all__ = ["CONFIG_KEYS", "CONTROLLERS", "ResidualSpec", "ResidualVecEnv", "augment", "combine"]
 
 # The controllers a residual can sit on: the adaptive one (section 4.1) and the model-free one (section 4.2).
 CONTROLLERS = ("adaptive", "model-free")
@@ -86,6 +86,10 @@ class ResidualSpec:
         if self.controller == "adaptive":  # the nominal object and contact, whatever an episode draws
             settings["known"] = KnownPlant.from_plant(THESIS_TABLE_3_1)
         return make_agent(self.controller, None, **settings)
+
+
+# The keys a config's `residual:` mapping may set; the control period and force limit come from the env.
+CONFIG_KEYS = tuple(f.name for f in dataclasses.fields(ResidualSpec) if f.name not in ("control_period", "force_limit"))
 
 
 def combine(base: np.ndarray, correction: np.ndarray, scale: float) -> np.ndarray:
