@@ -7,11 +7,11 @@
 # per transition, and 3-step TD targets so that each teaches more (docs/training.md).
 PivotEnv-v0:
   n_envs: 4                # 4 transitions per batched env call and policy forward
-  n_timesteps: !!float 3e5    # 95 % within ~100k; the rest refines the policy (nominal RMS 0.22 -> 0.11 deg against 1.5e5)
+  n_timesteps: !!float 3e5  # 95 % within ~100k; the rest refines (nominal RMS 0.22 -> 0.11 deg against 1.5e5)
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: false}
   learning_rate: !!float 1e-3
-  buffer_size: 100000       # the last 1e5 transitions
+  buffer_size: 100000
   learning_starts: 2000
   batch_size: 256
   tau: 0.02
