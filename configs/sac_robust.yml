@@ -1,13 +1,16 @@
-# Robust SAC (issue 13): the same residual on the adaptive controller and the same randomization as
-# configs/ppo_robust.yml (see there), trained with SAC. pivot-gym train only (rl_zoo3 has no residual):
+# Robust SAC (issue 13): the same residual on the adaptive controller, the same reward penalty and the same
+# randomization as configs/ppo_robust.yml (see there), trained with configs/sac.yml's settings (4 native envs,
+# half a gradient step per transition, 3-step TD targets). Five seeds pooled: 13/14 conditions passed (`low`
+# 94 %), RMS below the adaptive controller on 4/14; penalty 0.2 was worse (docs/training.md). pivot-gym train
+# only (rl_zoo3 has no residual):
 #   pivot-gym train --algo sac --env PivotEnvRealistic-v0 --config configs/sac_robust.yml --seed 0 \
 #       --out runs/robust-sac/seed0
 PivotEnvRealistic-v0:
-  n_envs: 4                # 4 transitions per batched env call
+  n_envs: 4                # 4 transitions per batched env call and policy forward
   n_timesteps: !!float 1.5e5
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: false}
-  residual: {controller: adaptive, scale: 0.1}
+  residual: {controller: adaptive, scale: 0.1, penalty: 0.05}
   learning_rate: !!float 1e-3
   buffer_size: 150000
   learning_starts: 2000
@@ -15,7 +18,8 @@ PivotEnvRealistic-v0:
   tau: 0.02
   gamma: 0.98
   train_freq: 1            # every vec step (4 transitions) ...
-  gradient_steps: 4        # ... 4 gradient steps: one per transition, as configs/sac.yml
+  gradient_steps: 2        # ... 2 gradient steps: one per 2 transitions, as configs/sac.yml
+  n_steps: 3               # 3-step returns, as configs/sac.yml
   ent_coef: auto
   policy_kwargs:
     net_arch: [64, 64]

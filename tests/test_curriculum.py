@@ -103,13 +103,14 @@ IDEAL = {"sigma": 0.0, "bias": 0.0, "latency": 0.0, "quantization": 0.0, "sample
 IDEAL_ACTUATOR = {"dead_time": 0.0, "tau": 0.0, "quantization": 0.0, "gain": 1.0, "offset": 0.0}
 
 
-def test_the_robust_config_spans_each_factor_from_ideal_to_the_presets_far_end():
-    """configs/ppo_robust.yml (what robust-ppo ships from): a residual on the adaptive controller; every sensor and
-    actuator range holds the ideal value and reaches the preset's far end; the physical ranges are the preset's
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_the_robust_config_spans_each_factor_from_ideal_to_the_presets_far_end(algo):
+    """configs/<algo>_robust.yml (what robust-<algo> ships from): a residual on the adaptive controller; every sensor
+    and actuator range holds the ideal value and reaches the preset's far end; the physical ranges are the preset's
     with mu_tors widened past the benchmark's low and high conditions."""
     from pivot_gym.agents.evaluate import CONDITIONS
 
-    cfg = load_train_config("ppo", CONFIG_DIR / "ppo_robust.yml", REALISTIC_ID)
+    cfg = load_train_config(algo, CONFIG_DIR / f"{algo}_robust.yml", REALISTIC_ID)
     assert cfg.residual is not None and cfg.residual.controller == "adaptive"
     kw = cfg.env_kwargs
     for channel, preset in REALISTIC_KWARGS["sensors"].items():
@@ -131,3 +132,11 @@ def test_the_robust_config_spans_each_factor_from_ideal_to_the_presets_far_end()
         else:
             np.testing.assert_allclose(physical[key], (low, high), rtol=1e-9, err_msg=key)
     assert "disturbances" not in kw and "drift" not in kw  # the preset's own (they start at 0)
+
+
+def test_robust_ppo_and_robust_sac_train_on_the_same_distribution_with_the_same_residual():
+    # The benchmark compares the two robust agents; that is fair only if only the algorithm differs.
+    ppo = load_train_config("ppo", CONFIG_DIR / "ppo_robust.yml", REALISTIC_ID)
+    sac = load_train_config("sac", CONFIG_DIR / "sac_robust.yml", REALISTIC_ID)
+    assert ppo.env_kwargs == sac.env_kwargs
+    assert ppo.residual == sac.residual

@@ -44,13 +44,13 @@ def test_shipped_policies_load_and_act_without_unpickling_anything():
             import numpy as np
             from pivot_gym.agents.artifacts import load_trained
             from pivot_gym.agents.benchmark import PRETRAINED_DIR
-            for algo in ("ppo", "sac", "robust-ppo/seed0", "robust-ppo/seed4"):
+            for algo in ("ppo", "sac", "robust-ppo/seed0", "robust-ppo/seed4", "robust-sac/seed0", "robust-sac/seed4"):
                 agent = load_trained(PRETRAINED_DIR / algo)
                 obs = np.zeros((3, 10), np.float32)
                 obs[:, 0] = obs[:, 2] = 0.5  # theta, theta_ref (the residual's controller reads them)
                 action, _ = agent.predict(obs)
                 assert action.shape == (3, 1) and np.all(np.isfinite(action)), action
-                assert (agent.residual is not None) == algo.startswith("robust-ppo"), algo
+                assert (agent.residual is not None) == algo.startswith("robust-"), algo
             print("ok")
             """
         )

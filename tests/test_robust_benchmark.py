@@ -224,7 +224,7 @@ def test_worker_processes_write_the_files_of_one_process(tmp_path):
 def test_shipped_agents_are_found_as_run_folders_or_seed_folders(tmp_path, monkeypatch, seeds_dir, trained_runs):  # noqa: F811
     shutil.copytree(trained_runs["ppo"][0], tmp_path / "ppo", ignore=shutil.ignore_patterns("checkpoints"))
     shutil.copytree(seeds_dir, tmp_path / "robust-ppo")
-    (tmp_path / "robust-sac").mkdir()  # not shipped yet: no seed folder in it
+    (tmp_path / "robust-sac").mkdir()  # an empty folder (no seed folder in it) is not an agent
     monkeypatch.setattr(benchmark, "PRETRAINED_DIR", tmp_path)
     assert benchmark.shipped_policies() == {"ppo": tmp_path / "ppo", "robust-ppo": tmp_path / "robust-ppo"}
     blocks = list(benchmark.agent_factories(["robust-ppo", "ppo"], benchmark.shipped_policies()))
