@@ -47,13 +47,17 @@ class ResidualSpec:
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:
             raise ValueError(f"residual.controller must be one of {list(CONTROLLERS)}, got {self.controller!r}")
-        for name, high in (("scale", 2.0), ("control_period", math.inf), ("force_limit", math.inf)):
+        # name, the interval's left bracket ("(": 0 excluded, "[": 0 allowed), upper bound; NaN fails both
+        for name, bracket, high in (
+            ("scale", "(", 2.0),
+            ("control_period", "(", math.inf),
+            ("force_limit", "(", math.inf),
+            ("penalty", "[", 1.0),
+        ):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 < value <= high:
-                raise ValueError(f"residual.{name} must be a number in (0, {high:g}], got {value!r}")
-        penalty = self.penalty
-        if isinstance(penalty, bool) or not isinstance(penalty, (int, float)) or not 0.0 <= penalty <= 1.0:
-            raise ValueError(f"residual.penalty must be a number in [0, 1], got {penalty!r}")
+            number = not isinstance(value, bool) and isinstance(value, (int, float))
+            if not number or not ((value >= 0.0) if bracket == "[" else (value > 0.0)) or not value <= high:
+                raise ValueError(f"residual.{name} must be a number in {bracket}0, {high:g}], got {value!r}")
 
     @classmethod
     def from_mapping(cls, where: str, value: Any) -> ResidualSpec:
