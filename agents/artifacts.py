@@ -288,13 +288,15 @@ class TrainedAgent:
         stack[:, -d:] = rows
         return (stack if obs.ndim == 2 else stack[0]), stack, None
 
-    def finish(self, actions: np.ndarray, base: np.ndarray | None) -> np.ndarray:
-        """The action applied: the network's, or for a residual policy the controller's plus the correction."""
+    def finish(self, actions: np.ndarray, base: np.ndarray | None, observation: np.ndarray) -> np.ndarray:
+        """The action applied: the network's, or for a residual policy the controller's plus the correction
+        (gated by ``observation``, the raw one the policy acted on, if the spec has a gate)."""
         if base is None:
             return actions
         from pivot_gym.agents.residual import combine
 
-        return combine(np.asarray(base).reshape(np.shape(actions)), actions, self.residual.scale)
+        weight = self.residual.weight(np.asarray(observation))
+        return combine(np.asarray(base).reshape(np.shape(actions)), actions, self.residual.scale, weight)
 
     def predict(
         self,
@@ -309,7 +311,7 @@ class TrainedAgent:
             )
         inputs, new_state, base = self.policy_input(observation, state, episode_start)
         actions, _ = self.model.predict(inputs, None, episode_start, deterministic=deterministic)
-        return self.finish(actions, base), new_state
+        return self.finish(actions, base, observation), new_state
 
 
 def _read_json(path: Path) -> dict[str, Any]:

@@ -13,6 +13,12 @@ so the policy sees at evaluation the controller it was trained with.
 
 ``penalty`` (training only) subtracts ``penalty * clip(a_policy, -1, 1)**2`` from every step's reward, so a
 correction has to earn its keep: where the controller already tracks, the cheapest policy is no correction.
+
+``gate`` (rad, 0 for none) scales the correction by ``min(1, |theta - theta_ref| / gate)`` of the observation
+the policy acts on, in training and in evaluation alike: where the controller tracks its reference (it does at
+the mu_tors it was tuned for) the correction fades out by construction instead of by learning, and a learned
+policy's small errors of its own cannot cost the controller's precision there. The penalty stays on the
+policy's output, so an output the gate suppresses is not free.
 """
 
 from __future__ import annotations
@@ -25,17 +31,21 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
+from pivot_gym.spaces import OBS_INDEX
+
 __all__ = ["CONFIG_KEYS", "CONTROLLERS", "ResidualSpec", "ResidualVecEnv", "augment", "combine"]
 
 # The controllers a residual can sit on: the adaptive one (section 4.1) and the model-free one (section 4.2).
 CONTROLLERS = ("adaptive", "model-free")
+THETA, THETA_REF = OBS_INDEX["theta"], OBS_INDEX["theta_ref"]
 
 
 @dataclasses.dataclass(frozen=True)
 class ResidualSpec:
     """controller: one of CONTROLLERS; scale: the correction's reach in normalized action units (0.2 = +-0.2,
     i.e. +-5 N at the default 50 N limit); penalty: the training reward's cost per step of a full correction
-    (a_policy = +-1), quadratic in it, 0 for none; control_period s and force_limit N: the env's (the
+    (a_policy = +-1), quadratic in it, 0 for none; gate rad: the tracking error at which the correction reaches
+    full weight (linear below it), 0 for none; control_period s and force_limit N: the env's (the
     controller's own settings must match the env it acts in)."""
 
     controller: str = "adaptive"
@@ -43,6 +53,7 @@ class ResidualSpec:
     control_period: float = 0.01
     force_limit: float = 50.0
     penalty: float = 0.0
+    gate: float = 0.0
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:
@@ -53,6 +64,7 @@ class ResidualSpec:
             ("control_period", "(", math.inf),
             ("force_limit", "(", math.inf),
             ("penalty", "[", 1.0),
+            ("gate", "[", math.pi),
         ):
             value = getattr(self, name)
             number = not isinstance(value, bool) and isinstance(value, (int, float))
@@ -76,6 +88,14 @@ class ResidualSpec:
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
+    def weight(self, obs: np.ndarray) -> np.ndarray | float:
+        """The correction's weight per row of raw observations (``gate``; 1.0 without one)."""
+        if not self.gate:
+            return 1.0
+        obs = np.asarray(obs, np.float32)
+        error = np.abs(obs[..., THETA] - obs[..., THETA_REF])
+        return np.minimum(error / np.float32(self.gate), np.float32(1.0)).reshape(*obs.shape[:-1], 1)
+
     def base_agent(self) -> Any:
         """The controller as a batched agent (state per row; rows restart where episode_start is true)."""
         from pivot_gym.baselines.agents import make_agent
@@ -96,10 +116,13 @@ class ResidualSpec:
 CONFIG_KEYS = tuple(f.name for f in dataclasses.fields(ResidualSpec) if f.name not in ("control_period", "force_limit"))
 
 
-def combine(base: np.ndarray, correction: np.ndarray, scale: float) -> np.ndarray:
-    """The applied normalized action: the controller's plus the scaled correction, in [-1, 1]."""
-    out = np.asarray(base, np.float32) + np.float32(scale) * np.clip(np.asarray(correction, np.float32), -1.0, 1.0)
-    return np.clip(out, -1.0, 1.0).astype(np.float32)
+def combine(base: np.ndarray, correction: np.ndarray, scale: float, weight: np.ndarray | float = 1.0) -> np.ndarray:
+    """The applied normalized action: the controller's plus the scaled (and gated: ``weight``) correction,
+    in [-1, 1]."""
+    step = np.float32(scale) * np.clip(np.asarray(correction, np.float32), -1.0, 1.0)
+    weight = np.asarray(weight, np.float32)  # x * 1.0 is x: ungated, the same numbers as before the gate existed
+    step = step * (weight.reshape(np.shape(step)) if weight.ndim else weight)
+    return np.clip(np.asarray(base, np.float32) + step, -1.0, 1.0).astype(np.float32)
 
 
 def augment(obs: np.ndarray, base: np.ndarray) -> np.ndarray:
@@ -126,16 +149,18 @@ class ResidualVecEnv(VecEnvWrapper):
         self._state: Any = None
         self._base = np.zeros((venv.num_envs, 1), np.float32)
         self._correction = np.zeros(venv.num_envs, np.float32)
+        self._weight: np.ndarray | float = 1.0
 
     def reset(self) -> np.ndarray:
         obs = np.asarray(self.venv.reset())  # a Box env: one array
         self._base, self._state = self.agent.predict(obs, None, None)
+        self._weight = self.spec.weight(obs)
         return augment(obs, self._base)
 
     def step_async(self, actions: np.ndarray) -> None:
         actions = np.asarray(actions).reshape(self.num_envs, 1)
         self._correction = np.clip(actions[:, 0].astype(np.float32), -1.0, 1.0)
-        self.venv.step_async(combine(self._base, actions, self.spec.scale))
+        self.venv.step_async(combine(self._base, actions, self.spec.scale, self._weight))
 
     def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
         batch, rewards, dones, infos = self.venv.step_wait()
@@ -147,6 +172,7 @@ class ResidualVecEnv(VecEnvWrapper):
             for i, obs_i, base_i in zip(rows, last, base_last, strict=True):
                 infos[i]["terminal_observation"] = augment(obs_i, base_i)
         self._base, self._state = self.agent.predict(obs, self._state, dones)
+        self._weight = self.spec.weight(obs)
         if self.spec.penalty:  # the Monitor statistics in infos stay the env's own return
             rewards = np.asarray(rewards)
             rewards = rewards - (self.spec.penalty * self._correction**2).astype(rewards.dtype)

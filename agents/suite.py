@@ -349,7 +349,7 @@ class FastPolicy:
             actions = policy.unscale_action(actions)
         else:
             actions = np.clip(actions, policy.action_space.low, policy.action_space.high)
-        return self.agent.finish(actions, base), state
+        return self.agent.finish(actions, base, observation), state
 
 
 def _trained_factory(run_dir: Path, trust: bool) -> AgentFactory:

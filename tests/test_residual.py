@@ -57,6 +57,31 @@ def test_the_correction_is_bounded_by_the_scale_and_the_action_range():
     assert augment(np.zeros((2, 10)), np.ones((2, 1))).shape == (2, 11)
 
 
+def test_the_gate_weighs_the_correction_by_the_observed_tracking_error():
+    """A gated residual env and the plain env fed by hand ``a_c + scale * clip(a) * min(1, |theta - theta_ref| /
+    gate)`` from the same observations: identical trajectories through autoresets, and the weight is below 1 on
+    some steps (the gate acts) and 1 on others (saturated)."""
+    gate, scale = float(np.deg2rad(0.5)), 0.2
+    residual = ResidualVecEnv(make_pivot_vec_env("PivotEnv-v0", n_envs=3, seed=4), ResidualSpec(scale=scale, gate=gate))
+    plain = make_pivot_vec_env("PivotEnv-v0", n_envs=3, seed=4)
+    aug, obs = residual.reset(), plain.reset()
+    corrections = np.random.default_rng(1).uniform(-1.5, 1.5, (STEPS, 3, 1)).astype(np.float32)
+    weights, ended = [], 0
+    for correction in corrections:
+        np.testing.assert_array_equal(aug[:, :-1], obs)
+        weight = np.minimum(np.abs(obs[:, 0] - obs[:, 2]) / gate, 1.0)[:, None]
+        weights.append(weight)
+        by_hand = np.clip(aug[:, -1:] + np.float32(scale) * np.clip(correction, -1, 1) * weight, -1, 1)  # float32
+        aug, r1, d1, _ = residual.step(correction)
+        obs, r2, d2, _ = plain.step(by_hand)
+        np.testing.assert_array_equal(r1, r2)
+        np.testing.assert_array_equal(d1, d2)
+        ended += int(d1.sum())
+    assert ended >= 3
+    weights = np.concatenate(weights)
+    assert (weights < 0.5).mean() > 0.05 and (weights == 1.0).mean() > 0.05
+
+
 def test_the_penalty_charges_the_square_of_the_clipped_correction_and_nothing_else():
     """The same episodes and corrections with and without a penalty: identical observations and dones, rewards
     lower by exactly penalty * clip(a, -1, 1)**2, and the Monitor returns in infos are the env's own."""
@@ -85,6 +110,8 @@ def test_the_penalty_charges_the_square_of_the_clipped_correction_and_nothing_el
     [
         ({"penalty": -0.1}, r"residual.penalty must be a number in \[0, 1\], got -0.1"),
         ({"penalty": float("nan")}, r"residual.penalty must be a number in \[0, 1\], got nan"),
+        ({"gate": -0.01}, r"residual.gate must be a number in \[0, 3.14159\], got -0.01"),
+        ({"gate": float("inf")}, r"residual.gate must be a number in \[0, 3.14159\], got inf"),
         ({"controller": "pid"}, r"residual.controller must be one of \['adaptive', 'model-free'\], got 'pid'"),
         ({"scale": 0.0}, r"residual.scale must be a number in \(0, 2\], got 0.0"),
         ({"scale": float("nan")}, r"residual.scale must be a number in \(0, 2\], got nan"),
@@ -120,11 +147,12 @@ def test_a_bad_residual_config_is_named(tmp_path, residual, extra, match):
         load_train_config("ppo", _config(tmp_path, residual, extra))
 
 
-@pytest.fixture(scope="module")
-def residual_run(tmp_path_factory):
+@pytest.fixture(scope="module", params=[0.0, 0.02])
+def residual_run(tmp_path_factory, request):
     tmp = tmp_path_factory.mktemp("residual")
-    cfg = load_train_config("ppo", _config(tmp, "{controller: adaptive, scale: 0.3}"))
-    assert cfg.residual == ResidualSpec("adaptive", 0.3, 0.01, 50.0)  # the env's period and force limit
+    cfg = load_train_config("ppo", _config(tmp, f"{{controller: adaptive, scale: 0.3, gate: {request.param}}}"))
+    # the env's period and force limit
+    assert cfg.residual == ResidualSpec("adaptive", 0.3, 0.01, 50.0, gate=request.param)
     info = train(cfg, tmp / "run", timesteps=256, eval_freq=128, eval_episodes=2, progress_bar=False)
     assert info["run_config"]["residual"]["scale"] == 0.3
     return tmp / "run"
@@ -132,12 +160,14 @@ def residual_run(tmp_path_factory):
 
 def test_a_residual_policy_acts_in_evaluation_as_in_training(residual_run):
     """Loaded from the safe form, the policy gets what ResidualVecEnv + VecNormalize gave it in training and its
-    action is the controller's plus the correction, across an episode boundary; FastPolicy agrees bit for bit."""
+    action is the controller's plus the (gated) correction, across an episode boundary; FastPolicy agrees bit
+    for bit."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
     agent = load_trained(residual_run)
-    assert agent.residual == ResidualSpec("adaptive", 0.3, 0.01, 50.0)
+    gate = agent.residual.gate
+    assert agent.residual == ResidualSpec("adaptive", 0.3, 0.01, 50.0, gate=gate)
     fast = FastPolicy(agent)
     model = PPO.load(residual_run / "model.zip", device="cpu")
     venv = ResidualVecEnv(make_pivot_vec_env("PivotEnv-v0", n_envs=2, seed=8), agent.residual)
@@ -149,7 +179,8 @@ def test_a_residual_policy_acts_in_evaluation_as_in_training(residual_run):
     for _ in range(STEPS):
         raw = norm.get_original_obs()
         correction, _ = model.predict(seen, deterministic=True)
-        expected = combine(raw[:, -1:], correction, 0.3)
+        weight = np.minimum(np.abs(raw[:, 0] - raw[:, 2]) / gate, 1.0)[:, None] if gate else 1.0
+        expected = np.clip(raw[:, -1:] + 0.3 * np.clip(correction, -1, 1) * weight, -1, 1).astype(np.float32)
         actual, state = agent.predict(raw[:, :-1], state, start, deterministic=True)
         quick, fast_state = fast.predict(raw[:, :-1], fast_state, start, deterministic=True)
         np.testing.assert_array_equal(actual, expected)
