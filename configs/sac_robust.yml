@@ -1,8 +1,9 @@
 # Robust SAC (issue 13): the same residual on the adaptive controller, the same reward penalty and the same
 # randomization as configs/ppo_robust.yml (see there), trained with configs/sac.yml's settings (4 native envs,
 # half a gradient step per transition, 3-step TD targets). Five seeds pooled: 13/14 conditions passed (`low`
-# 94 %), RMS below the adaptive controller on 4/14; penalty 0.2 was worse (docs/training.md). pivot-gym train
-# only (rl_zoo3 has no residual):
+# 94 %), RMS below the adaptive controller on 4/14; penalty 0.2 was worse, and robust-ppo's 1 deg gate (four
+# seeds: RMS 7/14 but `low` 89 %) is not used here (docs/training.md). pivot-gym train only (rl_zoo3 has no
+# residual):
 #   pivot-gym train --algo sac --env PivotEnvRealistic-v0 --config configs/sac_robust.yml --seed 0 \
 #       --out runs/robust-sac/seed0
 PivotEnvRealistic-v0:
