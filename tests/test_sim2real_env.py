@@ -94,11 +94,17 @@ def record_v0(seed_actions: int = 123) -> dict[str, np.ndarray]:
     return result
 
 
-def test_v0_trajectories_unchanged_bit_for_bit() -> None:
+def test_v0_trajectories_unchanged() -> None:
+    # Recorded on another CPU: numba's compiled exp can differ there in the last bit (seen: 4 of 702 rewards,
+    # by at most 2.8e-15), so floats get 1e-12 relative and counts are exact; a physics or draw change moves
+    # them by orders of magnitude more. Same-machine determinism is bit for bit (scalar == vector tests).
     golden = np.load(GOLDEN)
     now = record_v0()
     for key in golden.files:
-        np.testing.assert_array_equal(now[key], golden[key], err_msg=key)
+        if np.issubdtype(golden[key].dtype, np.floating):
+            np.testing.assert_allclose(now[key], golden[key], rtol=1e-12, atol=1e-15, err_msg=key)
+        else:
+            np.testing.assert_array_equal(now[key], golden[key], err_msg=key)
     assert (golden["scalar_done"] == 1).any()  # the recording crosses an episode end
 
 
