@@ -95,9 +95,10 @@ def record_v0(seed_actions: int = 123) -> dict[str, np.ndarray]:
 
 
 def test_v0_trajectories_unchanged() -> None:
-    # Recorded on another CPU: numba's compiled exp can differ there in the last bit (seen: 4 of 702 rewards,
-    # by at most 2.8e-15), so floats get 1e-12 relative and counts are exact; a physics or draw change moves
-    # them by orders of magnitude more. Same-machine determinism is bit for bit (scalar == vector tests).
+    # Recorded on another CPU: compiled math (libm's CPU-dispatched exp, FMA contraction) can differ in the
+    # last bit across CPUs (seen: 4 of 702 rewards, by at most 2.8e-15), so floats get 1e-12 relative and
+    # counts are exact; a physics or draw change moves them by orders of magnitude more. Same-machine
+    # determinism is bit for bit (the scalar == vector tests).
     golden = np.load(GOLDEN)
     now = record_v0()
     for key in golden.files:
