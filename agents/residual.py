@@ -19,6 +19,12 @@ the policy acts on, in training and in evaluation alike: where the controller tr
 the mu_tors it was tuned for) the correction fades out by construction instead of by learning, and a learned
 policy's small errors of its own cannot cost the controller's precision there. The penalty stays on the
 policy's output, so an output the gate suppresses is not free.
+
+``dead_zone`` (rad, 0 for none, below ``gate``) moves the gate's foot: the weight is
+``clip((|theta - theta_ref| - dead_zone) / (gate - dead_zone), 0, 1)``, so below ``dead_zone`` the controller
+acts alone. A linear gate from 0 still lets a policy hold a small error of its own, where its weighted correction
+balances the controller's (one robust-PPO seed held 0.15 deg at nominal mu_tors); inside a dead zone no
+correction is applied, and the controller pulls such an error back.
 """
 
 from __future__ import annotations
@@ -45,7 +51,8 @@ class ResidualSpec:
     """controller: one of CONTROLLERS; scale: the correction's reach in normalized action units (0.2 = +-0.2,
     i.e. +-5 N at the default 50 N limit); penalty: the training reward's cost per step of a full correction
     (a_policy = +-1), quadratic in it, 0 for none; gate rad: the tracking error at which the correction reaches
-    full weight (linear below it), 0 for none; control_period s and force_limit N: the env's (the
+    full weight (linear below it), 0 for none; dead_zone rad: the tracking error below which the correction has
+    no weight (0 for none; needs a gate above it); control_period s and force_limit N: the env's (the
     controller's own settings must match the env it acts in)."""
 
     controller: str = "adaptive"
@@ -54,6 +61,7 @@ class ResidualSpec:
     force_limit: float = 50.0
     penalty: float = 0.0
     gate: float = 0.0
+    dead_zone: float = 0.0
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:
@@ -65,11 +73,14 @@ class ResidualSpec:
             ("force_limit", "(", math.inf),
             ("penalty", "[", 1.0),
             ("gate", "[", math.pi),
+            ("dead_zone", "[", math.pi),
         ):
             value = getattr(self, name)
             number = not isinstance(value, bool) and isinstance(value, (int, float))
             if not number or not ((value >= 0.0) if bracket == "[" else (value > 0.0)) or not value <= high:
                 raise ValueError(f"residual.{name} must be a number in {bracket}0, {high:g}], got {value!r}")
+        if self.dead_zone and not self.dead_zone < self.gate:
+            raise ValueError(f"residual.dead_zone ({self.dead_zone!r}) must be below residual.gate ({self.gate!r})")
 
     @classmethod
     def from_mapping(cls, where: str, value: Any) -> ResidualSpec:
@@ -89,12 +100,16 @@ class ResidualSpec:
         return dataclasses.asdict(self)
 
     def weight(self, obs: np.ndarray) -> np.ndarray | float:
-        """The correction's weight per row of raw observations (``gate``; 1.0 without one)."""
+        """The correction's weight per row of raw observations (``gate``, ``dead_zone``; 1.0 without a gate)."""
         if not self.gate:
             return 1.0
         obs = np.asarray(obs, np.float32)
         error = np.abs(obs[..., THETA] - obs[..., THETA_REF])
-        return np.minimum(error / np.float32(self.gate), np.float32(1.0)).reshape(*obs.shape[:-1], 1)
+        span = np.float32(self.gate)
+        if self.dead_zone:  # without one, the same float32 numbers as before the key existed
+            error = np.maximum(error - np.float32(self.dead_zone), np.float32(0.0))
+            span = np.float32(self.gate) - np.float32(self.dead_zone)
+        return np.minimum(error / span, np.float32(1.0)).reshape(*obs.shape[:-1], 1)
 
     def base_agent(self) -> Any:
         """The controller as a batched agent (state per row; rows restart where episode_start is true)."""

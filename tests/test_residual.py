@@ -57,19 +57,28 @@ def test_the_correction_is_bounded_by_the_scale_and_the_action_range():
     assert augment(np.zeros((2, 10)), np.ones((2, 1))).shape == (2, 11)
 
 
-def test_the_gate_weighs_the_correction_by_the_observed_tracking_error():
-    """A gated residual env and the plain env fed by hand ``a_c + scale * clip(a) * min(1, |theta - theta_ref| /
-    gate)`` from the same observations: identical trajectories through autoresets, and the weight is below 1 on
-    some steps (the gate acts) and 1 on others (saturated)."""
-    gate, scale = float(np.deg2rad(0.5)), 0.2
-    residual = ResidualVecEnv(make_pivot_vec_env("PivotEnv-v0", n_envs=3, seed=4), ResidualSpec(scale=scale, gate=gate))
+def _weight_by_hand(raw: np.ndarray, gate: float, dead_zone: float) -> np.ndarray:
+    """clip((|theta - theta_ref| - dead_zone) / (gate - dead_zone), 0, 1), in float32 as the env's actions are."""
+    error = np.abs(raw[:, 0] - raw[:, 2]) - np.float32(dead_zone)
+    return np.clip(error / (np.float32(gate) - np.float32(dead_zone)), 0.0, 1.0)[:, None]
+
+
+@pytest.mark.parametrize("dead_zone_deg", [0.0, 0.2])
+def test_the_gate_weighs_the_correction_by_the_observed_tracking_error(dead_zone_deg):
+    """A gated residual env and the plain env fed by hand ``a_c + scale * clip(a) * clip((|theta - theta_ref| -
+    dead_zone) / (gate - dead_zone), 0, 1)`` from the same observations: identical trajectories through
+    autoresets, and the weight is below 1 on some steps (the gate acts), 1 on others (saturated) and, with a dead
+    zone, 0 on others."""
+    gate, dead_zone, scale = float(np.deg2rad(0.5)), float(np.deg2rad(dead_zone_deg)), 0.2
+    spec = ResidualSpec(scale=scale, gate=gate, dead_zone=dead_zone)
+    residual = ResidualVecEnv(make_pivot_vec_env("PivotEnv-v0", n_envs=3, seed=4), spec)
     plain = make_pivot_vec_env("PivotEnv-v0", n_envs=3, seed=4)
     aug, obs = residual.reset(), plain.reset()
     corrections = np.random.default_rng(1).uniform(-1.5, 1.5, (STEPS, 3, 1)).astype(np.float32)
     weights, ended = [], 0
     for correction in corrections:
         np.testing.assert_array_equal(aug[:, :-1], obs)
-        weight = np.minimum(np.abs(obs[:, 0] - obs[:, 2]) / gate, 1.0)[:, None]
+        weight = _weight_by_hand(obs, gate, dead_zone)
         weights.append(weight)
         by_hand = np.clip(aug[:, -1:] + np.float32(scale) * np.clip(correction, -1, 1) * weight, -1, 1)  # float32
         aug, r1, d1, _ = residual.step(correction)
@@ -80,6 +89,7 @@ def test_the_gate_weighs_the_correction_by_the_observed_tracking_error():
     assert ended >= 3
     weights = np.concatenate(weights)
     assert (weights < 0.5).mean() > 0.05 and (weights == 1.0).mean() > 0.05
+    assert ((weights == 0.0).mean() > 0.05) == bool(dead_zone)
 
 
 def test_the_penalty_charges_the_square_of_the_clipped_correction_and_nothing_else():
@@ -112,6 +122,9 @@ def test_the_penalty_charges_the_square_of_the_clipped_correction_and_nothing_el
         ({"penalty": float("nan")}, r"residual.penalty must be a number in \[0, 1\], got nan"),
         ({"gate": -0.01}, r"residual.gate must be a number in \[0, 3.14159\], got -0.01"),
         ({"gate": float("inf")}, r"residual.gate must be a number in \[0, 3.14159\], got inf"),
+        ({"gate": 0.02, "dead_zone": -0.01}, r"residual.dead_zone must be a number in \[0, 3.14159\], got -0.01"),
+        ({"gate": 0.02, "dead_zone": 0.02}, r"residual.dead_zone \(0.02\) must be below residual.gate \(0.02\)"),
+        ({"dead_zone": 0.01}, r"residual.dead_zone \(0.01\) must be below residual.gate \(0.0\)"),
         ({"controller": "pid"}, r"residual.controller must be one of \['adaptive', 'model-free'\], got 'pid'"),
         ({"scale": 0.0}, r"residual.scale must be a number in \(0, 2\], got 0.0"),
         ({"scale": float("nan")}, r"residual.scale must be a number in \(0, 2\], got nan"),
@@ -147,12 +160,14 @@ def test_a_bad_residual_config_is_named(tmp_path, residual, extra, match):
         load_train_config("ppo", _config(tmp_path, residual, extra))
 
 
-@pytest.fixture(scope="module", params=[0.0, 0.02])
+@pytest.fixture(scope="module", params=[(0.0, 0.0), (0.02, 0.0), (0.02, 0.005)], ids=["plain", "gate", "dead-zone"])
 def residual_run(tmp_path_factory, request):
     tmp = tmp_path_factory.mktemp("residual")
-    cfg = load_train_config("ppo", _config(tmp, f"{{controller: adaptive, scale: 0.3, gate: {request.param}}}"))
+    gate, dead_zone = request.param
+    residual = f"{{controller: adaptive, scale: 0.3, gate: {gate}, dead_zone: {dead_zone}}}"
+    cfg = load_train_config("ppo", _config(tmp, residual))
     # the env's period and force limit
-    assert cfg.residual == ResidualSpec("adaptive", 0.3, 0.01, 50.0, gate=request.param)
+    assert cfg.residual == ResidualSpec("adaptive", 0.3, 0.01, 50.0, gate=gate, dead_zone=dead_zone)
     info = train(cfg, tmp / "run", timesteps=256, eval_freq=128, eval_episodes=2, progress_bar=False)
     assert info["run_config"]["residual"]["scale"] == 0.3
     return tmp / "run"
@@ -166,8 +181,8 @@ def test_a_residual_policy_acts_in_evaluation_as_in_training(residual_run):
     from stable_baselines3.common.vec_env import VecNormalize
 
     agent = load_trained(residual_run)
-    gate = agent.residual.gate
-    assert agent.residual == ResidualSpec("adaptive", 0.3, 0.01, 50.0, gate=gate)
+    gate, dead_zone = agent.residual.gate, agent.residual.dead_zone
+    assert agent.residual == ResidualSpec("adaptive", 0.3, 0.01, 50.0, gate=gate, dead_zone=dead_zone)
     fast = FastPolicy(agent)
     model = PPO.load(residual_run / "model.zip", device="cpu")
     venv = ResidualVecEnv(make_pivot_vec_env("PivotEnv-v0", n_envs=2, seed=8), agent.residual)
@@ -179,7 +194,7 @@ def test_a_residual_policy_acts_in_evaluation_as_in_training(residual_run):
     for _ in range(STEPS):
         raw = norm.get_original_obs()
         correction, _ = model.predict(seen, deterministic=True)
-        weight = np.minimum(np.abs(raw[:, 0] - raw[:, 2]) / gate, 1.0)[:, None] if gate else 1.0
+        weight = _weight_by_hand(raw, gate, dead_zone) if gate else 1.0
         expected = np.clip(raw[:, -1:] + 0.3 * np.clip(correction, -1, 1) * weight, -1, 1).astype(np.float32)
         actual, state = agent.predict(raw[:, :-1], state, start, deterministic=True)
         quick, fast_state = fast.predict(raw[:, :-1], fast_state, start, deterministic=True)
