@@ -3,10 +3,10 @@
 # single-factor conditions are corners of this box). The policy sees the observation and the controller's
 # action, and adds at most +-0.1 (normalized: +-2.5 N at the 50 N limit) to it (0.05, 0.2 and 0.3 were worse:
 # docs/training.md); the training reward charges 0.05 per step of a full correction (quadratic), and the
-# correction is gated by the observed tracking error (full weight from 1 deg, linear below), so where the
-# controller tracks (at the mu_tors it was tuned for) the policy cannot spoil it (docs/training.md: without the
-# gate 9/14 conditions below the controller's RMS, with a 0.5 deg gate 10/14). pivot-gym train only (rl_zoo3
-# has no residual):
+# correction is gated by the observed tracking error (no weight below 0.25 deg, full weight from 1 deg, linear
+# between), so where the controller tracks (at the mu_tors it was tuned for) the policy cannot spoil it
+# (docs/training.md: without the gate 9/14 conditions below the controller's RMS, with a 1 deg gate from 0 11/14,
+# with the 0.25 deg dead zone added 12/14). pivot-gym train only (rl_zoo3 has no residual):
 #   pivot-gym train --algo ppo --env PivotEnvRealistic-v0 --config configs/ppo_robust.yml --seed 0 \
 #       --out runs/robust-ppo/seed0
 PivotEnvRealistic-v0:
@@ -14,7 +14,8 @@ PivotEnvRealistic-v0:
   n_timesteps: !!float 1e6   # the learning rate decays to 0 over it
   policy: MlpPolicy
   normalize: true
-  residual: {controller: adaptive, scale: 0.1, penalty: 0.05, gate: 0.017453292519943295}  # gate: 1 deg, in rad
+  residual: {controller: adaptive, scale: 0.1, penalty: 0.05, gate: 0.017453292519943295,
+            dead_zone: 0.004363323129985824}  # 1 deg and 0.25 deg, in rad
   n_steps: 64              # 32 x 64 = 2048 steps per update
   batch_size: 256
   n_epochs: 10
