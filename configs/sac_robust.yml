@@ -1,9 +1,9 @@
-# Robust SAC (issue 13): the same residual on the adaptive controller, the same reward penalty and the same
-# randomization as configs/ppo_robust.yml (see there), trained with configs/sac.yml's settings (4 native envs,
-# half a gradient step per transition, 3-step TD targets). Five seeds pooled: 13/14 conditions passed (`low`
-# 94 %), RMS below the adaptive controller on 4/14; penalty 0.2 was worse, and robust-ppo's 1 deg gate (four
-# seeds: RMS 7/14 but `low` 89 %) is not used here (docs/training.md). pivot-gym train only (rl_zoo3 has no
-# residual):
+# Robust SAC (issue 13): the same residual on the adaptive controller (gated: no weight below 0.25 deg of
+# observed tracking error, full from 1 deg), the same reward penalty and the same randomization as
+# configs/ppo_robust.yml (see there), trained with configs/sac.yml's settings (4 native envs, half a gradient step
+# per transition, 3-step TD targets). Ungated, five seeds pooled gave 13/14 conditions passed (`low` 94 %) and
+# RMS below the adaptive controller on 4/14; the 1 deg gate without the dead zone RMS 7/14 but `low` 89 %
+# (docs/training.md). pivot-gym train only (rl_zoo3 has no residual):
 #   pivot-gym train --algo sac --env PivotEnvRealistic-v0 --config configs/sac_robust.yml --seed 0 \
 #       --out runs/robust-sac/seed0
 PivotEnvRealistic-v0:
@@ -11,7 +11,8 @@ PivotEnvRealistic-v0:
   n_timesteps: !!float 1.5e5
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: false}
-  residual: {controller: adaptive, scale: 0.1, penalty: 0.05}
+  residual: {controller: adaptive, scale: 0.1, penalty: 0.05, gate: 0.017453292519943295,
+            dead_zone: 0.004363323129985824}  # 1 deg and 0.25 deg, in rad, as configs/ppo_robust.yml
   learning_rate: !!float 1e-3
   buffer_size: 150000
   learning_starts: 2000

@@ -1,6 +1,5 @@
 """Curriculum training (``train(init_from=...)``, ``pivot-gym train --init-from``) and the robust configs."""
 
-import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -136,12 +135,11 @@ def test_the_robust_config_spans_each_factor_from_ideal_to_the_presets_far_end(a
 
 
 def test_robust_ppo_and_robust_sac_train_on_the_same_distribution_with_the_same_residual():
-    # The benchmark compares the two robust agents; that is fair only if only the algorithm differs, but for
-    # the gate: robust-ppo has one (1 deg, dead zone 0.25 deg), robust-sac is trained without (docs/training.md
-    # says why).
+    # The benchmark compares the two robust agents; that is fair only if only the algorithm differs.
     ppo = load_train_config("ppo", CONFIG_DIR / "ppo_robust.yml", REALISTIC_ID)
     sac = load_train_config("sac", CONFIG_DIR / "sac_robust.yml", REALISTIC_ID)
     assert ppo.env_kwargs == sac.env_kwargs
-    assert ppo.residual.gate == pytest.approx(np.deg2rad(1.0)) and sac.residual.gate == 0.0
-    assert ppo.residual.dead_zone == pytest.approx(np.deg2rad(0.25)) and sac.residual.dead_zone == 0.0
-    assert dataclasses.replace(ppo.residual, gate=0.0, dead_zone=0.0) == sac.residual
+    assert ppo.residual == sac.residual
+    # the gate, full weight from 1 deg of observed tracking error and none below 0.25 deg (docs/training.md)
+    assert ppo.residual.gate == pytest.approx(np.deg2rad(1.0))
+    assert ppo.residual.dead_zone == pytest.approx(np.deg2rad(0.25))
