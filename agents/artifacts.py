@@ -295,7 +295,7 @@ class TrainedAgent:
             return actions
         from pivot_gym.agents.residual import combine
 
-        weight = self.residual.weight(np.asarray(observation))
+        weight = self.residual.weight(observation)
         return combine(np.asarray(base).reshape(np.shape(actions)), actions, self.residual.scale, weight)
 
     def predict(

@@ -37,13 +37,12 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
-from pivot_gym.spaces import OBS_INDEX
+from pivot_gym.spaces import OBS_THETA, OBS_THETA_REF
 
 __all__ = ["CONFIG_KEYS", "CONTROLLERS", "ResidualSpec", "ResidualVecEnv", "augment", "combine"]
 
 # The controllers a residual can sit on: the adaptive one (section 4.1) and the model-free one (section 4.2).
 CONTROLLERS = ("adaptive", "model-free")
-THETA, THETA_REF = OBS_INDEX["theta"], OBS_INDEX["theta_ref"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,7 +103,7 @@ class ResidualSpec:
         if not self.gate:
             return 1.0
         obs = np.asarray(obs, np.float32)
-        error = np.abs(obs[..., THETA] - obs[..., THETA_REF])
+        error = np.abs(obs[..., OBS_THETA] - obs[..., OBS_THETA_REF])
         span = np.float32(self.gate)
         if self.dead_zone:  # without one, the same float32 numbers as before the key existed
             error = np.maximum(error - np.float32(self.dead_zone), np.float32(0.0))
