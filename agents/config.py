@@ -465,6 +465,10 @@ def try_config(cfg: TrainConfig) -> None:
             import_class(f"{cfg.source}: {cfg.env_id}.callback", name)
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
+    try:
+        cfg.make_callbacks()  # a callback's own check of its kwargs (built again per run)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{cfg.source}: {cfg.env_id}.callback: {type(exc).__name__}: {exc}") from None
 
     def make() -> Any:
         one = gym.make(cfg.env_id, **cfg.env_kwargs)
