@@ -74,7 +74,8 @@ class SmoothnessPenalty(BaseCallback):
     """CAPS's spatial smoothness term added to the actor's loss of an SB3 SAC or PPO model.
 
     weight: the penalty per unit of mean action distance (normalized action units; SAC's actor loss is on the
-    scale of the Q values, tens here); sigma: {observation name: standard deviation in SI units} of the
+    scale of the Q values, tens here, PPO's advantage-normalized one far smaller, so PPO wants ~10x smaller
+    weights: docs/training.md); sigma: {observation name: standard deviation in SI units} of the
     perturbation; batch_size: observations per penalty evaluation (default: the algorithm's ``batch_size``).
     """
 
