@@ -38,19 +38,25 @@ def _pivot_observation_size(model: Any) -> int:
     """The length of the model's observation, which must be the pivot observation (N_OBS entries) or a residual
     policy's (the observation with the controller's action appended); anything else (a frame stack, an
     observation wrapper) has no named layout to perturb, and raises ValueError."""
+    from stable_baselines3.common.vec_env import unwrap_vec_wrapper
+
     from pivot_gym.agents.residual import ResidualVecEnv
 
     shape = tuple(model.observation_space.shape or ())
-    venv, residual = model.get_env(), False
-    while venv is not None:
-        residual = residual or isinstance(venv, ResidualVecEnv)
-        venv = getattr(venv, "venv", None)
+    residual = unwrap_vec_wrapper(model.get_env(), ResidualVecEnv) is not None
     if shape == (N_OBS,) or (residual and shape == (N_OBS + 1,)):
         return shape[0]
     raise ValueError(
         f"SmoothnessPenalty perturbs the {N_OBS}-entry pivot observation (or a residual policy's {N_OBS + 1}), "
         f"got observation shape {shape}"
     )
+
+
+def _check_nonnegative(where: str, value: object) -> float:
+    """``value`` as a float; anything but a finite real number >= 0 raises ValueError naming ``where``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+        raise ValueError(f"{where} must be a finite number >= 0, got {value!r}")
+    return float(value)
 
 
 def noise_scale(sigma: Mapping[str, float], n_obs: int) -> np.ndarray:
@@ -64,9 +70,7 @@ def noise_scale(sigma: Mapping[str, float], n_obs: int) -> np.ndarray:
     for name, value in sigma.items():
         if name not in OBS_INDEX:
             raise ValueError(f"SmoothnessPenalty.sigma: unknown observation {name!r} (one of {OBS_FIELDS})")
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-            raise ValueError(f"SmoothnessPenalty.sigma.{name} must be a finite number >= 0, got {value!r}")
-        scale[OBS_INDEX[name]] = float(value)
+        scale[OBS_INDEX[name]] = _check_nonnegative(f"SmoothnessPenalty.sigma.{name}", value)
     return scale
 
 
@@ -81,13 +85,11 @@ class SmoothnessPenalty(BaseCallback):
 
     def __init__(self, weight: float, sigma: Mapping[str, float], batch_size: int | None = None) -> None:
         super().__init__()
-        if isinstance(weight, bool) or not isinstance(weight, (int, float)) or not math.isfinite(weight) or weight < 0:
-            raise ValueError(f"SmoothnessPenalty.weight must be a finite number >= 0, got {weight!r}")
+        self.weight = _check_nonnegative("SmoothnessPenalty.weight", weight)
         whole = isinstance(batch_size, int) and not isinstance(batch_size, bool)
         if batch_size is not None and (not whole or batch_size < 1):
             raise ValueError(f"SmoothnessPenalty.batch_size must be a whole number >= 1, got {batch_size!r}")
         noise_scale(sigma, N_OBS)  # a bad name or value fails when the config is read, not at training start
-        self.weight = float(weight)
         self.sigma = dict(sigma)
         self.batch_size = batch_size
         self._scale: np.ndarray | None = None
