@@ -50,8 +50,9 @@ NORM_JSON = "normalization.json"
 MANIFEST_FILE = "manifest.json"
 FORMAT = "pivot-gym-policy/1"
 # Config keys that change what the policy observes, recorded in the manifest. TrainedAgent stacks frames itself
-# (as VecFrameStack over VecNormalize); a policy trained with an env_wrapper is refused (its wrapper is code).
-OBSERVATION_WRAPPERS = ("env_wrapper", "frame_stack", "residual")
+# (as VecFrameStack over VecNormalize, or under it: frame_stack_raw); a policy trained with an env_wrapper is
+# refused (its wrapper is code).
+OBSERVATION_WRAPPERS = ("env_wrapper", "frame_stack", "frame_stack_raw", "residual")
 
 
 class PolicyFileError(ValueError):
@@ -224,12 +225,14 @@ class TrainedAgent:
 
     Observations are normalized with the statistics saved at training time (frozen), so the
     policy sees what it saw in training. ``model`` is an SB3 model or policy (both ``predict``).
-    ``frame_stack`` k (a policy trained with rl-zoo3's key): the policy sees the last k normalized
-    observations side by side, oldest first, zeros before the episode's first, as SB3's VecFrameStack
-    over VecNormalize builds them; the stack is ``predict``'s state, reset where ``episode_start`` is
-    true (or when no state is given). ``residual`` (a :class:`pivot_gym.agents.residual.ResidualSpec`): the
-    policy corrects that controller's action and sees it appended to the observation; the state is then the
-    controller's memory. The two do not combine.
+    ``frame_stack`` k (rl-zoo3's key): the policy sees the last k normalized observations side by side,
+    oldest first, zeros before the episode's first, as SB3's VecFrameStack over VecNormalize builds them;
+    with ``frame_stack_raw`` (an off-policy training run, agents/config.py ``TrainConfig.stack_raw``) the last
+    k raw observations, normalized together, as VecNormalize over VecFrameStack builds them. The stack is
+    ``predict``'s state, reset where ``episode_start`` is true (or when no state is given). ``residual`` (a
+    :class:`pivot_gym.agents.residual.ResidualSpec`): the policy corrects that controller's action and sees it
+    appended to each observation; the state is then the controller's memory, or (memory, stack) with a
+    frame stack too.
     """
 
     def __init__(
@@ -243,9 +246,10 @@ class TrainedAgent:
         info: dict | None = None,
         frame_stack: int | None = None,
         residual: Any = None,
+        frame_stack_raw: bool = False,
     ) -> None:
-        if frame_stack is not None and residual is not None:
-            raise ValueError("a policy with both frame_stack and residual is not supported")
+        if frame_stack_raw and frame_stack is None:
+            raise ValueError("frame_stack_raw needs a frame_stack")
         self.model = model
         self.obs_mean = obs_mean
         self.obs_var = obs_var
@@ -254,6 +258,7 @@ class TrainedAgent:
         self.name = name
         self.info = info or {}
         self.frame_stack = frame_stack
+        self.frame_stack_raw = frame_stack_raw
         self.residual = residual
         self._base = residual.base_agent() if residual is not None else None
 
@@ -267,26 +272,37 @@ class TrainedAgent:
         self, observation: np.ndarray, state: Any, episode_start: Any
     ) -> tuple[np.ndarray, Any, np.ndarray | None]:
         """(what the network sees, the new state, the residual's controller action or None): the normalized
-        observation; with ``frame_stack`` the stack of the last k of them (the state); with ``residual`` the
-        observation with the controller's action appended (the state: the controller's memory)."""
+        observation; with ``residual`` the observation with the controller's action appended; with
+        ``frame_stack`` the stack of the last k of them (see the class doc for the state)."""
+        base = None
+        memory, stack = (state if isinstance(state, tuple) else (state, None)) if self.residual else (None, state)
+        frame = np.asarray(observation)
         if self._base is not None:
-            base, memory = self._base.predict(np.asarray(observation), state, episode_start)
             from pivot_gym.agents.residual import augment
 
-            return self.normalize_obs(augment(np.asarray(observation), base)), memory, base
-        obs = self.normalize_obs(np.asarray(observation))
+            base, memory = self._base.predict(frame, memory, episode_start)
+            frame = augment(frame, base)
         if self.frame_stack is None:
-            return obs, state, None
-        rows = obs.reshape(-1, obs.shape[-1])
+            return self.normalize_obs(frame), memory, base
+        stack = self._push(stack, frame if self.frame_stack_raw else self.normalize_obs(frame), episode_start)
+        inputs = self.normalize_obs(stack) if self.frame_stack_raw else stack
+        inputs = inputs if frame.ndim == 2 else inputs[0]
+        return inputs, ((memory, stack) if self.residual else stack), base
+
+    def _push(self, stack: Any, frame: np.ndarray, episode_start: Any) -> np.ndarray:
+        """The last k frames, one row per env: ``frame`` appended, the oldest dropped, zeros before an episode's
+        first (a new stack where ``stack`` is not one of this shape)."""
+        assert self.frame_stack is not None
+        rows = np.asarray(frame, np.float32).reshape(-1, frame.shape[-1])
         n, d = rows.shape
-        if not isinstance(state, np.ndarray) or state.shape != (n, self.frame_stack * d):
+        if not isinstance(stack, np.ndarray) or stack.shape != (n, self.frame_stack * d):
             stack = np.zeros((n, self.frame_stack * d), dtype=np.float32)
         else:
-            stack = np.roll(state, -d, axis=1)
+            stack = np.roll(stack, -d, axis=1)
             if episode_start is not None:
                 stack[np.asarray(episode_start, dtype=bool).reshape(n)] = 0.0
         stack[:, -d:] = rows
-        return (stack if obs.ndim == 2 else stack[0]), stack, None
+        return stack
 
     def finish(self, actions: np.ndarray, base: np.ndarray | None, observation: np.ndarray) -> np.ndarray:
         """The action applied: the network's, or for a residual policy the controller's plus the correction
@@ -342,6 +358,12 @@ def _load_safe(run_dir: Path, prefix: str, device: str) -> TrainedAgent:
     whole = isinstance(frame_stack, int) and not isinstance(frame_stack, bool)
     if frame_stack is not None and (not whole or frame_stack < 1):
         raise PolicyFileError(f"{manifest_path}: frame_stack {frame_stack!r} is not a whole number >= 1")
+    frame_stack_raw = manifest.get("frame_stack_raw", False)
+    if not isinstance(frame_stack_raw, bool) or (frame_stack_raw and frame_stack is None):
+        raise PolicyFileError(
+            f"{manifest_path}: frame_stack_raw must be true or false, with a frame_stack; got "
+            f"{frame_stack_raw!r} (frame_stack {frame_stack!r})"
+        )
     residual = _residual(manifest.get("residual"), manifest_path)
     algo = manifest.get("algo")
     if algo not in ALGOS:
@@ -365,7 +387,10 @@ def _load_safe(run_dir: Path, prefix: str, device: str) -> TrainedAgent:
     if norm.get("norm_obs"):
         mean, var = np.asarray(norm["mean"], np.float64), np.asarray(norm["var"], np.float64)
         clip, eps = float(norm["clip_obs"]), float(norm["epsilon"])
+    # the statistics' shape: one frame's, or the whole stack's where the frames were normalized together
     frame = _frame_shape(tuple(policy.observation_space.shape or ()), frame_stack, manifest_path)
+    if frame_stack_raw:
+        frame = tuple(policy.observation_space.shape or ())
     if (
         mean is not None
         and var is not None
@@ -375,7 +400,9 @@ def _load_safe(run_dir: Path, prefix: str, device: str) -> TrainedAgent:
     info_path = run_dir / INFO_FILE
     info = json.loads(info_path.read_text()) if info_path.exists() else {}
     try:
-        return TrainedAgent(policy, mean, var, clip, eps, algo, info, frame_stack=frame_stack, residual=residual)
+        return TrainedAgent(
+            policy, mean, var, clip, eps, algo, info, frame_stack, residual, frame_stack_raw=frame_stack_raw
+        )
     except ValueError as exc:
         raise PolicyFileError(f"{manifest_path}: {exc}") from None
 
@@ -402,7 +429,7 @@ def _frame_shape(shape: tuple[int, ...], frame_stack: int | None, where: Path) -
 
 
 def _load_pickled(run_dir: Path, prefix: str, device: str) -> TrainedAgent:
-    from pivot_gym.agents.config import ALGOS, algo_class
+    from pivot_gym.agents.config import ALGOS, algo_class, stacks_raw
 
     info_path = run_dir / INFO_FILE
     info = json.loads(info_path.read_text()) if info_path.exists() else {}
@@ -421,7 +448,8 @@ def _load_pickled(run_dir: Path, prefix: str, device: str) -> TrainedAgent:
     run_config = info.get("run_config") or {}
     frame_stack = run_config.get("frame_stack") or None
     residual = _residual(run_config.get("residual"), info_path)
-    return TrainedAgent(model, mean, var, clip, eps, algo, info, frame_stack=frame_stack, residual=residual)
+    raw = stacks_raw(algo, frame_stack, norm_path.exists())  # as pivot-gym train stacked it
+    return TrainedAgent(model, mean, var, clip, eps, algo, info, frame_stack, residual, frame_stack_raw=raw)
 
 
 def _zoo_folder(run_dir: Path, prefix: str) -> Any:

@@ -44,6 +44,8 @@ __all__ = [
 ]
 
 ALGOS = ("ppo", "sac")
+# The algorithms with a replay buffer (see TrainConfig.stack_raw).
+OFF_POLICY = ("sac",)
 # Zoo keys that are not algorithm arguments and that `pivot-gym train` implements.
 ZOO_KEYS = {
     "n_envs",
@@ -206,6 +208,14 @@ def _check_range(where: str, key: str, value: object) -> None:
         raise ConfigError(f"{where}: must be a finite number >= 0, got {value!r}")
 
 
+def stacks_raw(algo: str, frame_stack: int | None, normalized: bool) -> bool:
+    """Whether ``pivot-gym train`` stacks the frames under VecNormalize (raw frames, normalized together) rather
+    than over it (rl-zoo3's order). Off-policy algorithms need the first: their replay buffer stores
+    VecNormalize's original observations, which over an unstacked env hold one frame where the buffer expects
+    k (SB3 issue #693)."""
+    return frame_stack is not None and normalized and algo in OFF_POLICY
+
+
 @dataclass
 class TrainConfig:
     """One algorithm's settings for one env, split into zoo-level and algorithm arguments."""
@@ -228,6 +238,11 @@ class TrainConfig:
     frame_stack: int | None = None
     # residual: the controller the policy corrects (agents/residual.py), with the env's period and force limit
     residual: Any = None
+
+    @property
+    def stack_raw(self) -> bool:
+        """Whether the frames are stacked under VecNormalize (see :func:`stacks_raw`)."""
+        return stacks_raw(self.algo, self.frame_stack, self.normalize is not None)
 
     def make_env_wrapper(self) -> Callable[[Any], Any] | None:
         """One callable applying every env_wrapper in order (SB3's make_vec_env wrapper_class), or None."""
@@ -398,8 +413,8 @@ def load_train_config(algo: str, path: str | Path | None = None, env_id: str = "
     else:
         frame_stack = None
     residual = residual_spec(f"{file}: {env_id}.residual", section.pop("residual", None), env_id, env_kwargs)
-    if residual is not None and (frame_stack is not None or zoo_classes["env_wrapper"]):
-        raise ConfigError(f"{file}: {env_id}.residual does not combine with frame_stack or env_wrapper")
+    if residual is not None and zoo_classes["env_wrapper"]:
+        raise ConfigError(f"{file}: {env_id}.residual does not combine with env_wrapper")
     cfg = TrainConfig(
         algo=algo,
         env_id=env_id,
@@ -489,7 +504,7 @@ def try_config(cfg: TrainConfig) -> None:
         from pivot_gym.agents.residual import ResidualVecEnv
 
         venv = ResidualVecEnv(venv, cfg.residual)
-    if cfg.frame_stack is not None:
+    if cfg.frame_stack is not None:  # the model's input shape is the same in either stacking order
         from stable_baselines3.common.vec_env import VecFrameStack
 
         venv = VecFrameStack(venv, cfg.frame_stack)

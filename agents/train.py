@@ -150,9 +150,10 @@ def make_train_env(
     )
 
 
-def _stack(env: Any, cfg: TrainConfig) -> Any:
-    """VecFrameStack over the (normalized) env when the config asks for frame_stack, as rl-zoo3 stacks."""
-    if cfg.frame_stack is None:
+def _stack(env: Any, cfg: TrainConfig, *, raw: bool) -> Any:
+    """VecFrameStack when the config asks for frame_stack, at the place asked for: ``raw`` under VecNormalize,
+    else over it (rl-zoo3's order); ``cfg.stack_raw`` says which applies (off-policy algorithms stack raw)."""
+    if cfg.frame_stack is None or cfg.stack_raw != raw:
         return env
     from stable_baselines3.common.vec_env import VecFrameStack
 
@@ -175,6 +176,8 @@ def _env_record(cfg: TrainConfig) -> dict[str, Any]:
         record["env_wrapper"] = [[name, kwargs] for name, kwargs in cfg.env_wrapper]
     if cfg.frame_stack is not None:
         record["frame_stack"] = cfg.frame_stack
+        if cfg.stack_raw:  # the normalization statistics are then of the k frames side by side
+            record["frame_stack_raw"] = True
     if cfg.residual is not None:
         record["residual"] = cfg.residual.to_json()
     return record
@@ -255,7 +258,7 @@ def _make_callbacks(
             cfg.env_kwargs,
             cfg.make_env_wrapper(),
         )
-        eval_env = _residual(cfg.wrap_vec_env(eval_env, evaluation=True), cfg)
+        eval_env = _stack(_residual(cfg.wrap_vec_env(eval_env, evaluation=True), cfg), cfg, raw=True)
         if vec_norm is not None and cfg.normalize is not None:
             # Frozen statistics, synchronized from the training env at every evaluation.
             eval_env = VecNormalize(
@@ -264,7 +267,7 @@ def _make_callbacks(
                 norm_reward=False,
                 **{k: v for k, v in cfg.normalize.items() if k not in ("norm_reward", "gamma")},
             )
-        eval_env = _stack(eval_env, cfg)
+        eval_env = _stack(eval_env, cfg, raw=False)
         callbacks.append(
             EvalCallback(
                 eval_env,
@@ -373,12 +376,13 @@ def train(
     thread_counts = _set_threads(threads)
     env = make_train_env(vec_env, cfg.env_id, cfg.n_envs, seed, cfg.env_kwargs, cfg.make_env_wrapper())
     env = _residual(cfg.wrap_vec_env(env), cfg)  # the evaluation env's are inactive (training only)
+    env = _stack(env, cfg, raw=True)
     vec_norm = None
     algo_cls = algo_class(cfg.algo)
     if save is None:
         if cfg.normalize is not None:
             env = vec_norm = VecNormalize(env, **cfg.normalize)
-        env = _stack(env, cfg)
+        env = _stack(env, cfg, raw=False)
         model = algo_cls(
             cfg.policy,
             env,
@@ -393,7 +397,7 @@ def train(
     else:
         if (save.folder / NORM_FILE).exists():
             env = vec_norm = VecNormalize.load(str(save.folder / NORM_FILE), env)
-        env = _stack(env, cfg)
+        env = _stack(env, cfg, raw=False)
         # SB3's loader restores the weights, the optimizer state and num_timesteps; the schedules
         # continue from the restored step because learn() below keeps the step counter.
         model = algo_cls.load(

@@ -3,6 +3,7 @@ correction is bounded, training and evaluation put the same controller under the
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -151,7 +152,11 @@ def _config(tmp_path: Path, residual: str, extra: str = "", env_kwargs: str = ""
     [
         ("{controller: adaptive, gain: 2}", "", r"residual: expected a mapping with keys controller, scale"),
         ("{controller: pid}", "", r"residual.controller must be one of"),
-        ("{controller: adaptive}", "  frame_stack: 2\n", r"residual does not combine with frame_stack"),
+        (
+            "{controller: adaptive}",
+            "  env_wrapper: [gymnasium.wrappers.TimeAwareObservation]\n",
+            r"residual does not combine with env_wrapper",
+        ),
         ("{controller: adaptive}", "  env_kwargs: {normalized_action: false}\n", r"needs the normalized action"),
     ],
 )
@@ -212,3 +217,60 @@ def test_a_sweep_trial_derives_the_controllers_period_from_its_own_env(tmp_path)
     cfg = trial_config({"algo": "ppo", "control_period": 0.02}, {"config_dir": str(tmp_path)})
     assert cfg.env_kwargs["control_period"] == 0.02
     assert cfg.residual == ResidualSpec("adaptive", 0.1, 0.02, 50.0)
+
+
+# Tiny runs of each algorithm: PPO stacks over VecNormalize (rl-zoo3's order), SAC under it (SB3 issue #693).
+STACKED = {
+    "ppo": "  n_steps: 64\n  batch_size: 64\n  n_epochs: 1\n",
+    "sac": "  learning_starts: 64\n  batch_size: 32\n  train_freq: 1\n  gradient_steps: 1\n  n_steps: 3\n",
+}
+
+
+@pytest.mark.parametrize("algo", sorted(STACKED))
+def test_a_frame_stacked_residual_policy_acts_in_evaluation_as_in_training(tmp_path, algo):
+    """Frames and residual together: the run trains (SAC with VecNormalize over VecFrameStack, where the other
+    order breaks its replay buffer), and the policy loaded from the safe form, fed raw observations and episode
+    starts, gives the controller's action plus the gated correction that SB3's model gives on the training stack,
+    across an episode boundary; FastPolicy agrees bit for bit."""
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.vec_env import VecFrameStack, VecNormalize
+
+    gate, dead_zone = 0.02, 0.005
+    path = tmp_path / f"{algo}.yml"
+    path.write_text(
+        "PivotEnv-v0:\n  n_envs: 2\n  n_timesteps: 128\n  policy: MlpPolicy\n  normalize: true\n"
+        f"  residual: {{controller: adaptive, scale: 0.3, gate: {gate}, dead_zone: {dead_zone}}}\n"
+        "  frame_stack: 3\n  policy_kwargs: {net_arch: [16, 16]}\n" + STACKED[algo]
+    )
+    cfg = load_train_config(algo, path)
+    assert cfg.stack_raw == (algo == "sac")
+    info = train(cfg, tmp_path / "run", timesteps=128, eval_freq=64, eval_episodes=1, progress_bar=False)
+    manifest = json.loads((tmp_path / "run" / "manifest.json").read_text())
+    assert info["run_config"]["frame_stack"] == 3 and manifest.get("frame_stack_raw", False) == cfg.stack_raw
+    agent = load_trained(tmp_path / "run")
+    assert agent.frame_stack == 3 and agent.frame_stack_raw == cfg.stack_raw and agent.residual.gate == gate
+    fast = FastPolicy(agent)
+    model = {"ppo": PPO, "sac": SAC}[algo].load(tmp_path / "run" / "model.zip", device="cpu")
+    venv = ResidualVecEnv(make_pivot_vec_env("PivotEnv-v0", n_envs=2, seed=8), agent.residual)
+    if cfg.stack_raw:
+        norm = VecNormalize.load(str(tmp_path / "run" / "vecnormalize.pkl"), VecFrameStack(venv, 3))
+        env = norm
+    else:
+        norm = VecNormalize.load(str(tmp_path / "run" / "vecnormalize.pkl"), venv)
+        env = VecFrameStack(norm, 3)
+    norm.training = False
+    seen = env.reset()
+    state = fast_state = None
+    start, boundaries = np.ones(2, dtype=bool), 0
+    for _ in range(STEPS):
+        raw = norm.get_original_obs()[:, -11:]  # this step's frame: 10 observations and the controller's action
+        correction, _ = model.predict(seen, deterministic=True)
+        weight = _weight_by_hand(raw, gate, dead_zone)
+        expected = np.clip(raw[:, -1:] + 0.3 * np.clip(correction, -1, 1) * weight, -1, 1).astype(np.float32)
+        actual, state = agent.predict(raw[:, :-1], state, start, deterministic=True)
+        quick, fast_state = fast.predict(raw[:, :-1], fast_state, start, deterministic=True)
+        np.testing.assert_array_equal(actual, expected)
+        np.testing.assert_array_equal(quick, actual)
+        seen, _, start, _ = env.step(correction)
+        boundaries += int(start.sum())
+    assert boundaries >= 2

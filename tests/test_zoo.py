@@ -4,6 +4,7 @@ PivotEnv-v0, and a zoo log folder evaluated by `pivot-gym benchmark` (with --tru
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -56,6 +57,45 @@ def test_frame_stack_runs_on_the_native_env(tmp_path: Path) -> None:
     cfg = load_train_config("ppo", _config(tmp_path, "  frame_stack: 2\n"))
     info = train(cfg, tmp_path / "run", timesteps=64, eval_freq=0, progress_bar=False)
     assert info["vec_env"] == "native"
+
+
+def test_frame_stack_with_sac_stacks_under_the_normalization(tmp_path: Path) -> None:
+    """SAC with frame_stack and normalize trains (rl-zoo3's order, VecFrameStack over VecNormalize, breaks SAC's
+    replay buffer: SB3 issue #693), and the loaded policy, fed raw observations, acts as SB3's model does on
+    VecNormalize(VecFrameStack(env)) across an episode boundary."""
+    import numpy as np
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.vec_env import VecFrameStack, VecNormalize
+
+    from pivot_gym.agents.vec_env import make_pivot_vec_env
+
+    path = tmp_path / "sac.yml"
+    path.write_text(
+        "PivotEnv-v0:\n  n_envs: 2\n  n_timesteps: 96\n  policy: MlpPolicy\n  normalize: true\n  frame_stack: 2\n"
+        "  learning_starts: 32\n  batch_size: 16\n  policy_kwargs: {net_arch: [8]}\n"
+    )
+    train(load_train_config("sac", path), tmp_path / "run", timesteps=96, eval_freq=0, progress_bar=False)
+    pickled = tmp_path / "pickled"  # the run without its safe form: SB3's pickles only
+    shutil.copytree(tmp_path / "run", pickled, ignore=shutil.ignore_patterns("manifest.json", "policy.pt"))
+    agent, trusted = load_trained(tmp_path / "run"), load_trained(pickled, trust=True)
+    assert agent.frame_stack == trusted.frame_stack == 2 and agent.frame_stack_raw and trusted.frame_stack_raw
+    model = SAC.load(tmp_path / "run" / "model.zip", device="cpu")
+    norm = VecNormalize.load(
+        str(tmp_path / "run" / "vecnormalize.pkl"), VecFrameStack(make_pivot_vec_env("PivotEnv-v0", 2, seed=4), 2)
+    )
+    norm.training = False
+    seen, state, start, boundaries = norm.reset(), None, np.ones(2, dtype=bool), 0
+    state_trusted = None
+    for _ in range(650):  # an episode is 600 steps
+        expected, _ = model.predict(seen, deterministic=True)
+        raw = norm.get_original_obs()[:, -10:]
+        actual, state = agent.predict(raw, state, start, deterministic=True)
+        again, state_trusted = trusted.predict(raw, state_trusted, start, deterministic=True)
+        np.testing.assert_array_equal(actual, expected)
+        np.testing.assert_array_equal(again, expected)
+        seen, _, start, _ = norm.step(expected)
+        boundaries += int(start.sum())
+    assert boundaries >= 2
 
 
 zoo = pytest.importorskip("rl_zoo3")
