@@ -188,24 +188,11 @@ def test_a_residual_policy_acts_in_evaluation_as_in_training(residual_run):
     agent = load_trained(residual_run)
     gate, dead_zone = agent.residual.gate, agent.residual.dead_zone
     assert agent.residual == ResidualSpec("adaptive", 0.3, 0.01, 50.0, gate=gate, dead_zone=dead_zone)
-    fast = FastPolicy(agent)
     model = PPO.load(residual_run / "model.zip", device="cpu")
     venv = ResidualVecEnv(make_pivot_vec_env("PivotEnv-v0", n_envs=2, seed=8), agent.residual)
     norm = VecNormalize.load(str(residual_run / "vecnormalize.pkl"), venv)
     norm.training = False
-    seen = norm.reset()
-    state = fast_state = None
-    start = np.ones(2, dtype=bool)
-    for _ in range(STEPS):
-        raw = norm.get_original_obs()
-        correction, _ = model.predict(seen, deterministic=True)
-        weight = _weight_by_hand(raw, gate, dead_zone) if gate else 1.0
-        expected = np.clip(raw[:, -1:] + 0.3 * np.clip(correction, -1, 1) * weight, -1, 1).astype(np.float32)
-        actual, state = agent.predict(raw[:, :-1], state, start, deterministic=True)
-        quick, fast_state = fast.predict(raw[:, :-1], fast_state, start, deterministic=True)
-        np.testing.assert_array_equal(actual, expected)
-        np.testing.assert_array_equal(quick, actual)
-        seen, _, start, _ = norm.step(correction)
+    assert _replay(norm, norm, model, agent) >= 2  # both envs ended an episode
     assert agent.predict(np.zeros(10, np.float32))[0].shape == (1,)  # one observation, as SB3 takes it
 
 
@@ -249,7 +236,6 @@ def test_a_frame_stacked_residual_policy_acts_in_evaluation_as_in_training(tmp_p
     assert info["run_config"]["frame_stack"] == 3 and manifest.get("frame_stack_raw", False) == cfg.stack_raw
     agent = load_trained(tmp_path / "run")
     assert agent.frame_stack == 3 and agent.frame_stack_raw == cfg.stack_raw and agent.residual.gate == gate
-    fast = FastPolicy(agent)
     model = {"ppo": PPO, "sac": SAC}[algo].load(tmp_path / "run" / "model.zip", device="cpu")
     venv = ResidualVecEnv(make_pivot_vec_env("PivotEnv-v0", n_envs=2, seed=8), agent.residual)
     if cfg.stack_raw:
@@ -259,18 +245,26 @@ def test_a_frame_stacked_residual_policy_acts_in_evaluation_as_in_training(tmp_p
         norm = VecNormalize.load(str(tmp_path / "run" / "vecnormalize.pkl"), venv)
         env = VecFrameStack(norm, 3)
     norm.training = False
+    assert _replay(env, norm, model, agent) >= 2
+
+
+def _replay(env, norm, model, agent) -> int:
+    """STEPS steps of SB3's ``model`` on its training stack ``env`` (``norm`` its VecNormalize, frozen), checking
+    that ``agent`` (and FastPolicy over it), fed the raw observations and episode starts, applies the controller's
+    action plus the scale-0.3 gated correction the model gives; the number of episode ends seen."""
+    spec, fast = agent.residual, FastPolicy(agent)
     seen = env.reset()
     state = fast_state = None
-    start, boundaries = np.ones(2, dtype=bool), 0
+    start, ends = np.ones(2, dtype=bool), 0
     for _ in range(STEPS):
         raw = norm.get_original_obs()[:, -11:]  # this step's frame: 10 observations and the controller's action
         correction, _ = model.predict(seen, deterministic=True)
-        weight = _weight_by_hand(raw, gate, dead_zone)
+        weight = _weight_by_hand(raw, spec.gate, spec.dead_zone) if spec.gate else 1.0
         expected = np.clip(raw[:, -1:] + 0.3 * np.clip(correction, -1, 1) * weight, -1, 1).astype(np.float32)
         actual, state = agent.predict(raw[:, :-1], state, start, deterministic=True)
         quick, fast_state = fast.predict(raw[:, :-1], fast_state, start, deterministic=True)
         np.testing.assert_array_equal(actual, expected)
         np.testing.assert_array_equal(quick, actual)
         seen, _, start, _ = env.step(correction)
-        boundaries += int(start.sum())
-    assert boundaries >= 2
+        ends += int(start.sum())
+    return ends
