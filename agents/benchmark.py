@@ -84,6 +84,11 @@ DEFAULT_EPISODES = episodes_for_lower_bound()  # per condition: 100 % then has a
 # The issue's acceptance targets (robust agents): success and its Wilson lower end on every condition;
 # RMS error below the baseline's on this fraction of the conditions.
 TARGETS = {"success": 0.95, "success_low": 0.90, "rms_fraction": 0.80}
+# An RMS error counts as below the baseline's only if lower by more than this fraction of it. A residual policy that
+# leaves the controller alone (inside its dead zone) has the controller's episodes exactly, and its mean over five
+# seeds' copies of them differs from the controller's in the last bit, either way depending on the summation order
+# (numpy's pairwise sums follow the CPU's SIMD width): that is a tie, not a verdict (docs/benchmark.md, Summary).
+RMS_TIE = 1e-9
 # Everything the benchmark writes into its folder (and so may replace).
 RESULT_FILES = frozenset(
     {
@@ -283,6 +288,11 @@ def _ci(point: float, low: float, high: float, digits: int = 3, scale: float = 1
     return f"{scale * point:.{digits}f} [{scale * low:.{digits}f}, {scale * high:.{digits}f}]"
 
 
+def rms_below(rms: float, baseline: float) -> bool:
+    """Whether an RMS error is below the baseline's by more than rounding (``RMS_TIE`` of it)."""
+    return rms < baseline - RMS_TIE * abs(baseline)
+
+
 def summary_rows(
     rows: Sequence[Mapping[str, Any]], poi: Mapping[str, Mapping[str, Mapping[str, float]]] | None = None
 ) -> list[dict[str, Any]]:
@@ -303,7 +313,9 @@ def summary_rows(
         passed = [r for r in mine if passes(r)]
         worst = min(mine, key=lambda r: (r["success_mean"], r["success_low"], list(SUITE).index(r["condition"])))
         compared = [r for r in mine if r["condition"] in base]
-        below = [r for r in compared if r["agent"] != BASELINE and r["rms_error_deg_mean"] < base[r["condition"]]]
+        below = [
+            r for r in compared if r["agent"] != BASELINE and rms_below(r["rms_error_deg_mean"], base[r["condition"]])
+        ]
         nominal = next((r for r in mine if r["condition"] == "nominal"), None)
         gaps = []
         failed = [r for r in mine if not passes(r)]

@@ -169,6 +169,25 @@ def test_the_summary_passes_a_condition_only_above_both_bars_and_says_by_how_muc
     assert {x["agent"]: x for x in summary_rows(rows[:5] + good)}["b"]["gap"] == "meets the targets"
 
 
+def test_an_rms_equal_to_the_baselines_but_for_rounding_is_not_below_it():
+    """The same episodes summed in another order (five seeds' copies of the controller's episodes, as a residual
+    policy inside its dead zone has them) give a mean a bit or two off the controller's, either way: a tie. A
+    difference of 1e-6 relative is not rounding, and counts."""
+    episodes = np.random.default_rng(0).uniform(0.001, 0.006, size=52)
+    one, five = float(np.mean(episodes)), float(np.mean(np.tile(episodes, 5)))
+    conds = ["nominal", "low"]
+    rows = [_row("adaptive", c, 1.0, 0.93, one, "baseline") for c in conds]
+    assert abs(five - one) <= 4 * np.spacing(one)  # rounding only
+    for direction in (-1.0, 1.0):  # up to 4 ulps either way, whichever way a CPU's summation rounds
+        value = one
+        for _ in range(4):
+            value = float(np.nextafter(value, direction))
+            near = [_row("a", c, 1.0, 0.93, value) for c in conds]
+            assert {x["agent"]: x for x in summary_rows(rows + near)}["a"]["rms_below_baseline"] == 0
+    lower = [_row("a", "nominal", 1.0, 0.93, one * (1 - 1e-6)), _row("a", "low", 1.0, 0.93, one)]
+    assert {x["agent"]: x for x in summary_rows(rows + lower)}["a"]["rms_below_baseline"] == 1
+
+
 def test_the_same_seed_writes_byte_identical_files(result):
     out, again, _ = result
     names = sorted(p.name for p in out.iterdir())
