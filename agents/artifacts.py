@@ -275,7 +275,7 @@ class TrainedAgent:
         observation; with ``residual`` the observation with the controller's action appended; with
         ``frame_stack`` the stack of the last k of them (see the class doc for the state)."""
         base = None
-        memory, stack = (state if isinstance(state, tuple) else (state, None)) if self.residual else (None, state)
+        memory, stack = self._split_state(state)
         frame = np.asarray(observation)
         if self._base is not None:
             from pivot_gym.agents.residual import augment
@@ -287,7 +287,17 @@ class TrainedAgent:
         stack = self._push(stack, frame if self.frame_stack_raw else self.normalize_obs(frame), episode_start)
         inputs = self.normalize_obs(stack) if self.frame_stack_raw else stack
         inputs = inputs if frame.ndim == 2 else inputs[0]
-        return inputs, ((memory, stack) if self.residual else stack), base
+        return inputs, ((memory, stack) if self.residual is not None else stack), base
+
+    def _split_state(self, state: Any) -> tuple[Any, Any]:
+        """(the controller's memory, the frame stack) from ``predict``'s state, whose form the policy fixes: the
+        memory alone (a residual), the stack alone (a frame stack), or both as a pair (anything else is taken as
+        the memory); None parts start anew."""
+        if self.residual is None:
+            return None, state
+        if self.frame_stack is None:
+            return state, None
+        return state if isinstance(state, tuple) else (state, None)
 
     def _push(self, stack: Any, frame: np.ndarray, episode_start: Any) -> np.ndarray:
         """The last k frames, one row per env: ``frame`` appended, the oldest dropped, zeros before an episode's
