@@ -30,7 +30,7 @@ import numpy as np
 
 from pivot_gym.agents.config import ALGOS
 from pivot_gym.agents.evaluate import EPISODE_METRICS, Episode, summarize
-from pivot_gym.agents.stats import episodes_for_lower_bound, wilson_interval
+from pivot_gym.agents.stats import clustered_success_interval, episodes_for_lower_bound
 from pivot_gym.agents.suite import (
     DEFAULT_CONDITIONS,
     DESIGN_RATE,
@@ -146,9 +146,11 @@ def _stats(
     intervals: bool,
 ) -> list[dict[str, Any]]:
     """One row per (condition, agent) it ran: pooled means and standard deviations (``<metric>_mean``,
-    ``_std``, as pivot_gym.metrics.summarize), the success rate with its Wilson interval over all
-    episodes of all seeds, and the RMS error's mean with a bootstrap interval: over training seeds
-    (stratified by episode) for an agent of >= 2 seeds, with its IQM; over episodes otherwise."""
+    ``_std``, as pivot_gym.metrics.summarize), the success rate over all episodes of all seeds with its
+    Wilson interval on the effective number of episodes (stats.clustered_success_interval: the seeds share
+    the episodes; one seed: the plain Wilson interval), and the RMS error's mean with a bootstrap interval:
+    over training seeds (stratified by episode) for an agent of >= 2 seeds, with its IQM; over episodes
+    otherwise."""
     rows = []
     for spec in specs:
         ran = [c for c in conditions if all((b, c) in episodes for b in spec.blocks)]
@@ -162,16 +164,19 @@ def _stats(
         for cond in ran:
             pooled = [e for b in spec.blocks for e in episodes[(b, cond)]]
             summary = summarize(pooled)
-            k = int(sum(e.metrics["success"] for e in pooled))
-            low, high = wilson_interval(k, len(pooled))
+            # Every seed played the same episodes: the interval counts them as clusters, not as independent plays.
+            plays = [[e.metrics["success"] for e in episodes[(b, cond)]] for b in spec.blocks]
+            success = clustered_success_interval(plays)
             row: dict[str, Any] = {
                 "agent": spec.name,
                 "condition": cond,
                 "kind": spec.kind,
                 "seeds": spec.n_seeds,
-                "successes": k,
-                "success_low": low,
-                "success_high": high,
+                "successes": int(sum(e.metrics["success"] for e in pooled)),
+                "success_low": success.low,
+                "success_high": success.high,
+                "success_design_effect": success.design_effect,
+                "success_n_eff": success.n_eff,
                 **summary,
             }
             for key, est in {**seed_stats.get(cond, {}), **episode_ci.get(cond, {})}.items():
@@ -448,7 +453,8 @@ def _header(
         )
         + ".",
         "",
-        f"Success: rate over all episodes of all seeds with its Wilson 95 % interval; passed = success >= "
+        "Success: rate over all episodes of all seeds with its Wilson 95 % interval (for several seeds on the "
+        "effective number of episodes: the seeds share them, docs/statistics.md); passed = success >= "
         f"{_pct(TARGETS['success'])} % with lower end >= {_pct(TARGETS['success_low'])} % (✗: missed). RMS error: "
         "mean with a stratified-bootstrap 95 % interval over training seeds (agents of several seeds, with the "
         "IQM), over episodes otherwise. P(... better): probability of improvement over "

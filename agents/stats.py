@@ -7,7 +7,10 @@ Two sources of uncertainty, two tools:
 - **Episodes.** A success rate is a proportion over episodes; :func:`wilson_interval` gives its
   Wilson score interval in closed form (no bootstrap, exact endpoints at 0 % and 100 %), and
   :func:`episodes_for_lower_bound` how many episodes a 100 % run needs for the lower end to clear
-  a bar (52 for 93 % at 95 % confidence).
+  a bar (52 for 93 % at 95 % confidence). When several policies (training seeds) played the
+  same episodes, their plays are not independent: :func:`clustered_success_interval` puts the
+  Wilson interval on the effective number of episodes (the design effect of the episodes as
+  clusters, Korn and Graubard 1998).
 - **Training seeds.** A learned agent is one training run out of many possible ones. Its scores
   form a matrix ``(n_seeds, n_strata)``: one row per training seed, one column per condition (or
   per episode of one condition), each cell a scalar metric of that seed on that column.
@@ -48,10 +51,13 @@ from pivot_gym.io import atomic_write
 
 __all__ = [
     "DEFAULT_REPS",
+    "ClusteredSuccess",
     "Estimate",
     "Profile",
     "aggregate_batch",
     "aggregate_over_seeds",
+    "clustered_success_interval",
+    "design_effect",
     "episodes_for_lower_bound",
     "performance_profile",
     "plot_intervals",
@@ -84,6 +90,29 @@ class Estimate:
 
     def __str__(self) -> str:
         return f"{self.point:.4g} [{self.low:.4g}, {self.high:.4g}]"
+
+
+@dataclass(frozen=True)
+class ClusteredSuccess:
+    """A success rate over the plays of shared episodes (rows: policies, columns: episodes) with its
+    Wilson interval on ``n_eff = n / design_effect`` plays (:func:`clustered_success_interval`)."""
+
+    point: float
+    low: float
+    high: float
+    n: int
+    design_effect: float
+    n_eff: float
+
+    def as_dict(self) -> dict[str, float]:
+        return {
+            "point": self.point,
+            "low": self.low,
+            "high": self.high,
+            "n": self.n,
+            "design_effect": self.design_effect,
+            "n_eff": self.n_eff,
+        }
 
 
 @dataclass(frozen=True)
@@ -163,6 +192,73 @@ def success_interval(values: ArrayLike, confidence: float = 0.95) -> Estimate:
     k = int(x.sum())
     low, high = wilson_interval(k, int(x.size), confidence)
     return Estimate(k / x.size, low, high)
+
+
+def _success_matrix(successes: ArrayLike) -> np.ndarray:
+    """``successes`` as a (policies, episodes) float array of 0/1 values, at least one of each."""
+    x = np.asarray(successes, dtype=float)
+    if x.ndim != 2 or 0 in x.shape:
+        raise ValueError(
+            f"successes must be a 2-D (policies, episodes) array with at least one of each, got shape {x.shape}"
+        )
+    bad = x[(x != 0.0) & (x != 1.0)]
+    if bad.size:
+        raise ValueError(f"success values must be 0 or 1, got {bad[:5].tolist()}")
+    return x
+
+
+def design_effect(successes: ArrayLike) -> float:
+    """Design effect of the success rate of ``successes`` (rows: policies, e.g. training seeds;
+    columns: episodes, every row on the same ones) with the episodes as clusters: the variance of
+    the pooled rate across episodes over the variance it would have if all plays were independent,
+    truncated at 1 (never narrower than independent plays).
+
+    With p the pooled rate, ``ybar_j`` episode j's mean over the rows, m episodes and n plays::
+
+        var_cluster = sum_j (ybar_j - p)^2 / (m (m - 1))      var_independent = p (1 - p) / (n - 1)
+
+    (the cluster-robust variance of a mean, and the usual one: statsmodels' OLS on a constant with
+    ``cov_type="cluster"`` and without). One row, or p = 0 or 1 (no variance to estimate the
+    correlation from; Korn and Graubard 1998), gives 1; one episode played by r rows gives r
+    (one cluster: one effective play).
+    """
+    x = _success_matrix(successes)
+    rows, m = x.shape
+    p = float(x.mean())
+    if rows == 1 or p in (0.0, 1.0):
+        return 1.0
+    if m == 1:
+        return float(rows)
+    ybar = x.mean(axis=0)
+    var_cluster = float(((ybar - p) ** 2).sum()) / (m * (m - 1))
+    var_independent = p * (1.0 - p) / (x.size - 1)
+    return max(1.0, var_cluster / var_independent)
+
+
+def clustered_success_interval(successes: ArrayLike, confidence: float = 0.95) -> ClusteredSuccess:
+    """Success rate of ``successes`` (rows: policies, e.g. training seeds; columns: episodes that
+    every row played) with the Wilson interval on the effective number of plays.
+
+    The plays of one episode by several policies are not independent: an episode that is hard for
+    one seed tends to be hard for the others, so the pooled ``wilson_interval(k, n)`` is too narrow
+    for the draw of the episodes. Here the interval is Wilson's with ``k / deff`` successes in
+    ``n / deff`` plays, ``deff`` the :func:`design_effect` (Korn and Graubard 1998's effective
+    sample size; Dean and Pagano 2015 on its coverage in clustered samples). For one row, at 0 % or
+    100 %, or when the episodes do not correlate the plays, ``deff = 1`` and it is exactly
+    ``wilson_interval(k, n)``; when every episode is won or lost by all rows together, ``n_eff`` is
+    close to the number of episodes.
+    """
+    z = _z(confidence)
+    x = _success_matrix(successes)
+    n = int(x.size)
+    k = int(x.sum())
+    deff = design_effect(x)
+    if deff == 1.0:
+        low, high = wilson_interval(k, n, confidence)
+    else:
+        low, high = _wilson(k / deff, n / deff, z)
+        low, high = max(0.0, low), min(1.0, high)
+    return ClusteredSuccess(k / n, low, high, n, deff, n / deff)
 
 
 def episodes_for_lower_bound(rate: float = 1.0, lower: float = 0.93, confidence: float = 0.95) -> int:

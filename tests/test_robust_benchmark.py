@@ -15,7 +15,7 @@ from pivot_gym.agents import benchmark, suite
 from pivot_gym.agents.artifacts import load_trained
 from pivot_gym.agents.benchmark import passes, run_benchmark, summary_rows
 from pivot_gym.agents.evaluate import Episode
-from pivot_gym.agents.stats import wilson_interval
+from pivot_gym.agents.stats import clustered_success_interval, wilson_interval
 from pivot_gym.agents.suite import AgentSpec, FastPolicy, seed_folders
 from tests.test_agents import trained_runs  # noqa: F401  (a module-scoped fixture: tiny PPO and SAC runs)
 
@@ -80,7 +80,14 @@ def test_seeds_pool_their_episodes_and_wilson_intervals_come_from_the_counts(res
         assert len(eps) == row["episodes"]
         k = int(sum(e.metrics["success"] for e in eps))
         assert row["successes"] == k
-        assert (row["success_low"], row["success_high"]) == wilson_interval(k, len(eps))
+        if per_seed == 1:  # one seed or a scripted agent: the plain Wilson interval of its episodes
+            assert (row["success_low"], row["success_high"]) == wilson_interval(k, len(eps))
+            assert (row["success_design_effect"], row["success_n_eff"]) == (1.0, len(eps))
+        else:  # the seeds share the episodes: rows seeds, columns episodes
+            plays = np.array([e.metrics["success"] for e in eps]).reshape(per_seed, 3)
+            expected = clustered_success_interval(plays)
+            assert (row["success_low"], row["success_high"]) == (expected.low, expected.high)
+            assert row["success_n_eff"] == pytest.approx(row["episodes"] / row["success_design_effect"])
         assert row["success_mean"] == k / len(eps)
     learned = [r for r in res["rows"] if r["agent"] == "robust-tiny"]
     assert all(r["seeds"] == 2 and "rms_error_deg_seed_iqm_low" in r for r in learned)
@@ -92,6 +99,30 @@ def test_seeds_pool_their_episodes_and_wilson_intervals_come_from_the_counts(res
     md = (out / "benchmark.md").read_text()
     r = learned[0]
     assert f"{100 * r['success_mean']:.0f} [{100 * r['success_low']:.0f}, {100 * r['success_high']:.0f}]" in md
+
+
+def test_failures_the_seeds_share_widen_the_success_interval_and_spread_ones_do_not():
+    """Two agents of 5 seeds, 40 shared episodes, 10 failures each: the first's seeds all fail the same 2
+    episodes, the second's fail 10 different ones. Their pooled counts are equal (190/200), so the plain
+    Wilson interval is the same; the benchmark's interval is wider for the first, about as if it had played
+    its 40 distinct episodes, and the plain one for the second."""
+
+    def eps(failures):
+        return [Episode("low", i, i, 6e-4, 1.0, 0.5, {"success": float(i not in failures)}) for i in range(40)]
+
+    shared = AgentSpec("shared", {f"shared/s{j}": lambda info: None for j in range(5)}, "learned")
+    spread = AgentSpec("spread", {f"spread/s{j}": lambda info: None for j in range(5)}, "learned")
+    episodes = {(f"shared/s{j}", "low"): eps({0, 1}) for j in range(5)}
+    episodes |= {(f"spread/s{j}", "low"): eps({2 * j, 2 * j + 1}) for j in range(5)}
+    rows = {r["agent"]: r for r in benchmark._stats([shared, spread], ["low"], episodes, seed=0, intervals=False)}
+    plain = wilson_interval(190, 200)
+    assert rows["spread"]["success_design_effect"] == 1.0
+    assert (rows["spread"]["success_low"], rows["spread"]["success_high"]) == plain
+    assert rows["shared"]["success_n_eff"] == pytest.approx(200 * 39 / 199)  # (rows*m - 1)/(m - 1) = deff
+    distinct = wilson_interval(38, 40)  # 38 of the 40 distinct episodes won
+    assert rows["shared"]["success_low"] == pytest.approx(distinct[0], abs=0.005)  # 0.833 against 0.835
+    assert rows["shared"]["success_low"] < plain[0] - 0.07  # the pooled 200 plays: 0.910
+    assert rows["shared"]["successes"] == rows["spread"]["successes"] == 190
 
 
 def test_design_rate_rows_run_at_the_plant_step_on_their_subset(result):

@@ -1,6 +1,7 @@
 """agents/stats.py against closed forms and independent computations: published Wilson intervals
-and statsmodels, scipy's trimmed mean, the bootstrap's known variance for the mean, rliable's own
-probability of improvement, and direct counts for performance profiles."""
+and statsmodels, the design effect against statsmodels' cluster-robust variance and the clustered
+interval's coverage in simulated benchmarks, scipy's trimmed mean, the bootstrap's known variance
+for the mean, rliable's own probability of improvement, and direct counts for performance profiles."""
 
 from __future__ import annotations
 
@@ -17,6 +18,8 @@ from pivot_gym.agents.stats import (
     Estimate,
     aggregate_batch,
     aggregate_over_seeds,
+    clustered_success_interval,
+    design_effect,
     episodes_for_lower_bound,
     performance_profile,
     plot_intervals,
@@ -114,6 +117,88 @@ def test_success_interval_pools_episodes() -> None:
         success_interval([1, 0.5])
     with pytest.raises(ValueError, match="at least one"):
         success_interval([])
+
+
+# ------------------------------------------------------------------ seeds sharing episodes
+
+
+def _correlated_plays(
+    rng: np.random.Generator, hard: float, q_hard: float, q_easy: float, seeds: int = 5
+) -> np.ndarray:
+    """(5 seeds, 52 episodes) successes: each episode is hard with probability ``hard``; every seed wins a hard
+    episode with probability ``q_hard``, an easy one with ``q_easy``, independently given the episode."""
+    q = np.where(rng.random(52) < hard, q_hard, q_easy)
+    return (rng.random((5, 52)) < q).astype(float)
+
+
+def test_design_effect_is_statsmodels_cluster_robust_variance_over_the_plain_one() -> None:
+    sm = pytest.importorskip("statsmodels.api")
+    rng = np.random.default_rng(3)
+    one_loss_each = np.ones((5, 52))
+    one_loss_each[np.arange(52) % 5, np.arange(52)] = 0.0  # every episode lost by exactly one seed
+    ratios = []
+    for x in (*(_correlated_plays(rng, h, q, 0.97) for h, q in ((0.1, 0.3), (0.2, 0.0), (0.3, 0.5))), one_loss_each):
+        y, groups = x.ravel(), np.tile(np.arange(x.shape[1]), x.shape[0])  # row-major: column j is episode j
+        const = np.ones((y.size, 1))
+        robust = sm.OLS(y, const).fit(cov_type="cluster", cov_kwds={"groups": groups}).bse[0] ** 2
+        plain = sm.OLS(y, const).fit().bse[0] ** 2
+        ratios.append(robust / plain)
+        assert design_effect(x) == pytest.approx(max(1.0, robust / plain), rel=1e-10)
+    assert max(ratios) > 2.0 and min(ratios) < 1.0  # both branches (a clustering and the truncation) were checked
+
+
+def test_clustered_interval_is_wilsons_without_correlation_and_near_the_distinct_episodes_with_full() -> None:
+    rng = np.random.default_rng(0)
+    one = (rng.random((1, 52)) < 0.9).astype(float)
+    assert design_effect(one) == 1.0
+    c = clustered_success_interval(one)
+    assert (c.low, c.high, c.n_eff) == (*wilson_interval(int(one.sum()), 52), 52.0)
+    for x in (np.ones((5, 52)), np.zeros((5, 52))):  # 0 % and 100 %: no variance to estimate from
+        c = clustered_success_interval(x)
+        assert (c.low, c.high, c.design_effect) == (*wilson_interval(int(x.sum()), 260), 1.0)
+    # Every seed wins or loses each episode with the others: deff = (r m - 1)/(m - 1), n_eff ~ m.
+    x = np.repeat((rng.random((1, 52)) < 0.9).astype(float), 5, axis=0)
+    c = clustered_success_interval(x)
+    assert c.design_effect == pytest.approx(259 / 51)
+    assert c.n_eff == pytest.approx(260 * 51 / 259)
+    k = int(x[0].sum())
+    assert c.low == pytest.approx(stats._wilson(5 * k * 51 / 259, 260 * 51 / 259, stats._z(0.95))[0])
+    assert c.low < wilson_interval(k, 52)[0] + 0.002 < wilson_interval(5 * k, 260)[0]
+    assert clustered_success_interval([[1.0], [0.0], [1.0]]).n_eff == 1.0  # one episode: one cluster
+
+
+def test_clustered_interval_covers_the_episode_draw_and_the_pooled_one_does_not() -> None:
+    """Simulated benchmarks of 5 seeds on 52 shared episodes, 2000 draws per scenario: the share of draws whose
+    interval holds the true rate. Where episodes decide for all seeds at once, the pooled Wilson interval covers
+    far below its 95 %; the clustered one is near it (below where the few hard episodes are all lost, a
+    small-count effect of the effective sample, and still far above the pooled one); with independent plays
+    both are near 95 %."""
+    rng = np.random.default_rng(12)
+    coverage = {}
+    for hard, q_hard, q_easy in ((0.1, 0.3, 0.98), (0.2, 0.6, 0.98), (0.05, 0.0, 0.98), (0.0, 0.0, 0.93)):
+        true = hard * q_hard + (1 - hard) * q_easy
+        held = np.zeros(2)
+        for _ in range(2000):
+            x = _correlated_plays(rng, hard, q_hard, q_easy)
+            c = clustered_success_interval(x)
+            pooled = wilson_interval(int(x.sum()), x.size)
+            held += (c.low <= true <= c.high, pooled[0] <= true <= pooled[1])
+        coverage[hard, q_hard] = held / 2000
+    for key in ((0.1, 0.3), (0.2, 0.6)):
+        assert coverage[key][0] >= 0.925 and coverage[key][1] <= 0.85, (key, coverage[key])
+    assert coverage[0.05, 0.0][0] >= coverage[0.05, 0.0][1] + 0.15, coverage[0.05, 0.0]
+    assert all(0.93 <= c <= 0.97 for c in coverage[0.0, 0.0]), coverage[0.0, 0.0]
+
+
+@pytest.mark.parametrize(
+    ("value", "match"),
+    [([1, 0, 1], "2-D"), (np.ones((0, 4)), "at least one"), ([[1, 0.5], [1, 1]], "0 or 1"), ([[1, np.nan]], "0 or 1")],
+)
+def test_clustered_interval_rejects_bad_plays(value: object, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        clustered_success_interval(value)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=match):
+        design_effect(value)  # type: ignore[arg-type]
 
 
 # ----------------------------------------------------------------------- over training seeds
