@@ -165,6 +165,8 @@ def _stats(
             pooled = [e for b in spec.blocks for e in episodes[(b, cond)]]
             summary = summarize(pooled)
             # Every seed played the same episodes: the interval counts them as clusters, not as independent plays.
+            if len({tuple(e.index for e in episodes[(b, cond)]) for b in spec.blocks}) != 1:
+                raise RuntimeError(f"{spec.name} on {cond}: its seeds did not play the same episodes")
             plays = [[e.metrics["success"] for e in episodes[(b, cond)]] for b in spec.blocks]
             success = clustered_success_interval(plays)
             row: dict[str, Any] = {

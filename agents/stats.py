@@ -218,21 +218,24 @@ def design_effect(successes: ArrayLike) -> float:
         var_cluster = sum_j (ybar_j - p)^2 / (m (m - 1))      var_independent = p (1 - p) / (n - 1)
 
     (the cluster-robust variance of a mean, and the usual one: statsmodels' OLS on a constant with
-    ``cov_type="cluster"`` and without). One row, or p = 0 or 1 (no variance to estimate the
-    correlation from; Korn and Graubard 1998), gives 1; one episode played by r rows gives r
-    (one cluster: one effective play).
+    ``cov_type="cluster"`` and without). In that order: one row, or p = 0 or 1 (no variance to
+    estimate the correlation from; Korn and Graubard 1998), gives 1; one episode played by r rows
+    with both outcomes gives r (one cluster: one effective play). The ratio is computed from the
+    integer counts, so a ratio that is 1 or less gives exactly 1.
     """
     x = _success_matrix(successes)
     rows, m = x.shape
-    p = float(x.mean())
-    if rows == 1 or p in (0.0, 1.0):
+    n = x.size
+    k = int(x.sum())
+    if rows == 1 or k in (0, n):
         return 1.0
     if m == 1:
         return float(rows)
-    ybar = x.mean(axis=0)
-    var_cluster = float(((ybar - p) ** 2).sum()) / (m * (m - 1))
-    var_independent = p * (1.0 - p) / (x.size - 1)
-    return max(1.0, var_cluster / var_independent)
+    # c_j = episode j's successes: var_cluster / var_independent = sum_j (m c_j - k)^2 (n - 1) / (m (m - 1) k (n - k))
+    counts = x.sum(axis=0).astype(np.int64)
+    num = sum((m * int(c) - k) ** 2 for c in counts) * (n - 1)
+    den = m * (m - 1) * k * (n - k)
+    return 1.0 if num <= den else num / den
 
 
 def clustered_success_interval(successes: ArrayLike, confidence: float = 0.95) -> ClusteredSuccess:
@@ -242,8 +245,10 @@ def clustered_success_interval(successes: ArrayLike, confidence: float = 0.95) -
     The plays of one episode by several policies are not independent: an episode that is hard for
     one seed tends to be hard for the others, so the pooled ``wilson_interval(k, n)`` is too narrow
     for the draw of the episodes. Here the interval is Wilson's with ``k / deff`` successes in
-    ``n / deff`` plays, ``deff`` the :func:`design_effect` (Korn and Graubard 1998's effective
-    sample size; Dean and Pagano 2015 on its coverage in clustered samples). For one row, at 0 % or
+    ``n / deff`` plays, ``deff`` the :func:`design_effect`: Korn and Graubard's (1998) effective
+    sample size, scaled by n/(n-1) so that independent plays give n itself, and without their
+    degrees-of-freedom factor (z/t_{m-1})^2, which would lower the ends by ~0.15 points at m = 52
+    (Dean and Pagano 2015 on such intervals' coverage in clustered samples). For one row, at 0 % or
     100 %, or when the episodes do not correlate the plays, ``deff = 1`` and it is exactly
     ``wilson_interval(k, n)``; when every episode is won or lost by all rows together, ``n_eff`` is
     close to the number of episodes.

@@ -125,6 +125,14 @@ def test_failures_the_seeds_share_widen_the_success_interval_and_spread_ones_do_
     assert rows["shared"]["successes"] == rows["spread"]["successes"] == 190
 
 
+def test_seeds_that_played_different_episodes_are_refused_not_clustered():
+    spec = AgentSpec("x", {"x/s0": lambda info: None, "x/s1": lambda info: None}, "learned")
+    eps = [Episode("low", i, i, 6e-4, 1.0, 0.5, {"success": 1.0}) for i in range(3)]
+    episodes = {("x/s0", "low"): eps, ("x/s1", "low"): eps[::-1]}
+    with pytest.raises(RuntimeError, match="x on low: its seeds did not play the same episodes"):
+        benchmark._stats([spec], ["low"], episodes, seed=0, intervals=False)
+
+
 def test_design_rate_rows_run_at_the_plant_step_on_their_subset(result):
     _, _, res = result
     rows = [r for r in res["rows"] if r["agent"] == "adaptive@1e-4s"]
