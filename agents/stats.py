@@ -104,16 +104,6 @@ class ClusteredSuccess:
     design_effect: float
     n_eff: float
 
-    def as_dict(self) -> dict[str, float]:
-        return {
-            "point": self.point,
-            "low": self.low,
-            "high": self.high,
-            "n": self.n,
-            "design_effect": self.design_effect,
-            "n_eff": self.n_eff,
-        }
-
 
 @dataclass(frozen=True)
 class Profile:
@@ -186,12 +176,16 @@ def success_interval(values: ArrayLike, confidence: float = 0.95) -> Estimate:
     x = np.asarray(values, dtype=float).ravel()
     if x.size == 0:
         raise ValueError("success_interval needs at least one episode, got none")
-    bad = x[(x != 0.0) & (x != 1.0)]
-    if bad.size:
-        raise ValueError(f"success values must be 0 or 1, got {bad[:5].tolist()}")
+    _check_zero_one(x)
     k = int(x.sum())
     low, high = wilson_interval(k, int(x.size), confidence)
     return Estimate(k / x.size, low, high)
+
+
+def _check_zero_one(x: np.ndarray) -> None:
+    bad = x[(x != 0.0) & (x != 1.0)]  # NaN too
+    if bad.size:
+        raise ValueError(f"success values must be 0 or 1, got {bad[:5].tolist()}")
 
 
 def _success_matrix(successes: ArrayLike) -> np.ndarray:
@@ -201,9 +195,7 @@ def _success_matrix(successes: ArrayLike) -> np.ndarray:
         raise ValueError(
             f"successes must be a 2-D (policies, episodes) array with at least one of each, got shape {x.shape}"
         )
-    bad = x[(x != 0.0) & (x != 1.0)]
-    if bad.size:
-        raise ValueError(f"success values must be 0 or 1, got {bad[:5].tolist()}")
+    _check_zero_one(x)
     return x
 
 
@@ -223,7 +215,11 @@ def design_effect(successes: ArrayLike) -> float:
     with both outcomes gives r (one cluster: one effective play). The ratio is computed from the
     integer counts, so a ratio that is 1 or less gives exactly 1.
     """
-    x = _success_matrix(successes)
+    return _design_effect(_success_matrix(successes))
+
+
+def _design_effect(x: np.ndarray) -> float:
+    """:func:`design_effect` of a checked (policies, episodes) 0/1 matrix."""
     rows, m = x.shape
     n = x.size
     k = int(x.sum())
@@ -257,7 +253,7 @@ def clustered_success_interval(successes: ArrayLike, confidence: float = 0.95) -
     x = _success_matrix(successes)
     n = int(x.size)
     k = int(x.sum())
-    deff = design_effect(x)
+    deff = _design_effect(x)
     if deff == 1.0:
         low, high = wilson_interval(k, n, confidence)
     else:

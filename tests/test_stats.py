@@ -122,9 +122,7 @@ def test_success_interval_pools_episodes() -> None:
 # ------------------------------------------------------------------ seeds sharing episodes
 
 
-def _correlated_plays(
-    rng: np.random.Generator, hard: float, q_hard: float, q_easy: float, seeds: int = 5
-) -> np.ndarray:
+def _correlated_plays(rng: np.random.Generator, hard: float, q_hard: float, q_easy: float) -> np.ndarray:
     """(5 seeds, 52 episodes) successes: each episode is hard with probability ``hard``; every seed wins a hard
     episode with probability ``q_hard``, an easy one with ``q_easy``, independently given the episode."""
     q = np.where(rng.random(52) < hard, q_hard, q_easy)
