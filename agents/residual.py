@@ -41,8 +41,9 @@ from pivot_gym.spaces import OBS_THETA, OBS_THETA_REF
 
 __all__ = ["CONFIG_KEYS", "CONTROLLERS", "ResidualSpec", "ResidualVecEnv", "augment", "combine"]
 
-# The controllers a residual can sit on: the adaptive one (section 4.1) and the model-free one (section 4.2).
-CONTROLLERS = ("adaptive", "model-free")
+# The controllers a residual can sit on: the adaptive one (section 4.1), the same law with the gains for noisy,
+# late sensors (configs/baselines/adaptive_tuned.yaml) and the model-free one (section 4.2).
+CONTROLLERS = ("adaptive", "adaptive-tuned", "model-free")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -121,7 +122,7 @@ class ResidualSpec:
             "force_limit": self.force_limit,
             "normalized_action": True,
         }
-        if self.controller == "adaptive":  # the nominal object and contact, whatever an episode draws
+        if self.controller.startswith("adaptive"):  # the nominal object and contact, whatever an episode draws
             settings["known"] = KnownPlant.from_plant(THESIS_TABLE_3_1)
         return make_agent(self.controller, None, **settings)
 

@@ -44,7 +44,10 @@ class AdaptiveParams:
     s^2/rad, b_hat in N^gamma/m); k_s [N^(1+gamma) s/rad]; lam [1/s]; mu_tors [m N^-gamma], the
     controller's own estimate (any field may be an (N,) array, one value per batch row);
     model in HB_MODELS: whose h/b parameterization (4.6/4.7) initializes the estimates and
-    recovers mu_tors_hat; force_limit [N]: the gripper's, applied after the law."""
+    recovers mu_tors_hat; force_limit [N]: the gripper's, applied after the law; rate_weight in
+    [0, 1]: the weight w of the measured rate error, d(theta_err)/dt = w (theta_dot - theta_m_dot) in
+    (4.8) and theta_r_ddot. 1 is the thesis's law; below 1 the law trusts a noisy, late rate reading
+    less than the angle (configs/baselines/adaptive_tuned.yaml, docs/baselines.md)."""
 
     alpha_h: float | np.ndarray
     alpha_b: float | np.ndarray
@@ -53,8 +56,12 @@ class AdaptiveParams:
     mu_tors: float | np.ndarray
     model: str = "comb"
     force_limit: float = DEFAULT_FORCE_LIMIT
+    rate_weight: float | np.ndarray = 1.0
 
     def __post_init__(self) -> None:
+        weight = np.asarray(self.rate_weight, dtype=float)
+        if not np.all(np.isfinite(weight) & (weight >= 0.0) & (weight <= 1.0)):
+            raise ValueError(f"rate_weight must be in [0, 1], got {self.rate_weight!r}")
         for name in ("alpha_h", "alpha_b", "k_s", "lam", "mu_tors"):
             value = np.asarray(getattr(self, name), dtype=float)
             low_ok = value >= 0 if name.startswith("alpha") else value > 0
@@ -166,6 +173,9 @@ class AdaptiveController:
         h_hat, b_hat = state[:, 0], state[:, 1]
         e = theta - theta_ref
         e_dot = omega - omega_ref
+        w = p.rate_weight
+        if np.ndim(w) or w != 1.0:  # (x * 1.0 == x: skipped only to save an array operation)
+            e_dot = w * e_dot
         s = e_dot + p.lam * e  # (4.8)
         acc_r = alpha_ref - p.lam * e_dot  # theta_r_ddot
         tau_g = mgl * np.cos(theta)  # = known.gravity_torque(theta)

@@ -45,6 +45,7 @@ __all__ = [
     "AGENT_NAMES",
     "ControllerAgent",
     "adaptive_agent",
+    "adaptive_tuned_agent",
     "constant_agent",
     "make_agent",
     "model_free_agent",
@@ -203,6 +204,17 @@ def adaptive_agent(
     return ControllerAgent(ctrl, name="adaptive", **settings)
 
 
+def adaptive_tuned_agent(
+    info: Mapping | None = None, *, known: KnownPlant | None = None, **env_settings: Any
+) -> ControllerAgent:
+    """The adaptive law with configs/baselines/adaptive_tuned.yaml's gains for noisy, late sensors (rate error at
+    half weight, k_s doubled); not the thesis's controller, which is :func:`adaptive_agent`."""
+    settings = _env_settings(info, **env_settings)
+    p = load_config("adaptive_tuned").controller_as(AdaptiveParams)
+    ctrl = AdaptiveController(_with_limit(p, settings["force_limit"]), _known(info, known))
+    return ControllerAgent(ctrl, name="adaptive-tuned", **settings)
+
+
 def oracle_agent(
     mu_tors: float | np.ndarray,
     info: Mapping | None = None,
@@ -252,13 +264,15 @@ def constant_agent(
 
 
 # Every scripted agent, in the benchmark's row order (the privileged oracle last: a reference row).
-AGENT_NAMES = ("adaptive", "model-free", "model-free-noref", "constant", "adaptive-oracle")
+AGENT_NAMES = ("adaptive", "adaptive-tuned", "model-free", "model-free-noref", "constant", "adaptive-oracle")
 
 
 def make_agent(name: str, info: Mapping | None = None, **kwargs: Any) -> ControllerAgent:
     """Build a baseline agent by name from reset info. ``adaptive-oracle`` needs ``mu_tors=``."""
     if name == "adaptive":
         return adaptive_agent(info, **kwargs)
+    if name == "adaptive-tuned":
+        return adaptive_tuned_agent(info, **kwargs)
     if name == "adaptive-oracle":
         if "mu_tors" not in kwargs:
             raise ValueError("adaptive-oracle is privileged: pass the true mu_tors explicitly (mu_tors=...)")

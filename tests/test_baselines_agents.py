@@ -164,3 +164,39 @@ def test_agent_loop_equals_closed_loop_run():
 def test_controller_agent_rejects_bad_reference_mode():
     with pytest.raises(ValueError, match="reference"):
         ControllerAgent(agent("constant").controller, reference="none")
+
+
+def test_rate_weight_scales_the_measured_rate_error_and_nothing_else():
+    # The law with rate weight w is the thesis's law (w = 1) fed the rate omega_ref + w (omega - omega_ref):
+    # the weight enters s (4.8) and theta_r_ddot through d(theta_err)/dt alone, so force and both
+    # adaptation rates follow.
+    import dataclasses
+
+    from pivot_gym.baselines.adaptive import AdaptiveController
+    from pivot_gym.baselines.config import load_config
+
+    rng = np.random.default_rng(3)
+    n = 64
+    theta, theta_ref = rng.uniform(0.1, 0.8, n), rng.uniform(0.1, 0.8, n)
+    omega, omega_ref, alpha_ref = rng.normal(0, 0.5, n), rng.normal(0, 0.5, n), rng.normal(0, 0.5, n)
+    known = KnownPlant.from_plant(THESIS_TABLE_3_1)
+    thesis = load_config("adaptive").controller
+    state = AdaptiveController(thesis, known).initial_state(theta)
+    for w in (0.0, 0.5, np.linspace(0.0, 1.0, n)):
+        weighted = AdaptiveController(dataclasses.replace(thesis, rate_weight=w), known)
+        force, new = weighted.update(state, 1.0, theta, omega, theta_ref, omega_ref, alpha_ref, 0.01)
+        fed = omega_ref + w * (omega - omega_ref)
+        force_1, new_1 = AdaptiveController(thesis, known).update(
+            state, 1.0, theta, fed, theta_ref, omega_ref, alpha_ref, 0.01
+        )
+        np.testing.assert_allclose(force, force_1, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(new, new_1, rtol=1e-12, atol=1e-9)
+    # w = 1 is the printed law bit for bit, and a weight outside [0, 1] is refused by name.
+    one = AdaptiveController(dataclasses.replace(thesis, rate_weight=1), known)
+    args = (state, 1.0, theta, omega, theta_ref, omega_ref, alpha_ref, 0.01)
+    f_one, _ = one.update(*args)
+    f_thesis, _ = AdaptiveController(thesis, known).update(*args)
+    assert np.array_equal(f_one, f_thesis)
+    for bad in (-0.5, 1.01, math.nan, np.array([0.5, 2.0])):
+        with pytest.raises(ValueError, match="rate_weight must be in"):
+            dataclasses.replace(thesis, rate_weight=bad)

@@ -20,6 +20,7 @@ controller:
   mu_tors: 0.643e-3
   model: comb
   force_limit: 50
+  rate_weight: 1
 reference:
   lambda0: 2.5
   theta_d_deg: 0
@@ -34,10 +35,14 @@ def write(tmp_path, text):
 
 def test_shipped_configs_load_with_thesis_values():
     names = sorted(p.stem for p in CONFIG_DIR.glob("*.yaml"))
-    assert names == ["adaptive", "constant", "model_free", "model_free_noref"]
+    assert names == ["adaptive", "adaptive_tuned", "constant", "model_free", "model_free_noref"]
     ad = load_config("adaptive")
-    assert ad.controller == AdaptiveParams(1.5, 7.5e3, 23.0, 10.0, 0.643e-3, "comb", 50.0)
+    assert ad.controller == AdaptiveParams(1.5, 7.5e3, 23.0, 10.0, 0.643e-3, "comb", 50.0, 1.0)
     assert ad.reference.lambda0 == 2.5
+    # The tuned set changes k_s and the rate weight only (docs/baselines.md); the rest is Table 5.2's.
+    tuned = load_config("adaptive_tuned")
+    assert tuned.controller == AdaptiveParams(1.5, 7.5e3, 46.0, 10.0, 0.643e-3, "comb", 50.0, 0.5)
+    assert tuned.reference == ad.reference
     mf = load_config("model_free").controller
     assert (mf.rho_0, mf.rho_inf, mf.decay, mf.M, mf.K_mf, mf.lam) == (1.0, 0.05, 0.8, 0.5, 0.08, 10.0)
     nr = load_config("model_free_noref").controller
@@ -88,6 +93,9 @@ def test_wrong_types_and_values_raise(tmp_path):
         load_config(write(tmp_path, GOOD.replace("model: comb", "model: full")))
     with pytest.raises(ConfigError, match="mu_tors must be finite and > 0"):
         load_config(write(tmp_path, GOOD.replace("mu_tors: 0.643e-3", "mu_tors: -1.0")))
+    for bad in ("1.5", "-0.1", ".nan"):
+        with pytest.raises(ConfigError, match=r"rate_weight must be in \[0, 1\], got"):
+            load_config(write(tmp_path, GOOD.replace("rate_weight: 1", f"rate_weight: {bad}")))
 
 
 def test_yaml11_exponent_without_sign_is_still_a_number(tmp_path):

@@ -17,20 +17,24 @@ from pivot_gym.agents.residual import ResidualSpec, ResidualVecEnv, augment, com
 from pivot_gym.agents.suite import FastPolicy
 from pivot_gym.agents.train import train
 from pivot_gym.agents.vec_env import make_pivot_vec_env
-from pivot_gym.baselines.agents import adaptive_agent
+from pivot_gym.baselines.agents import adaptive_agent, adaptive_tuned_agent
 from pivot_gym.baselines.known import KnownPlant
 from pivot_gym.params import THESIS_TABLE_3_1
 
 STEPS = 650  # past the 600-step time limit: autoresets included
 
 
-def test_a_zero_correction_is_the_adaptive_controller_step_for_step():
+@pytest.mark.parametrize("name", ["adaptive", "adaptive-tuned"])
+def test_a_zero_correction_is_the_adaptive_controller_step_for_step(name):
     """The same episodes (seed 3, 3 envs) under the residual env with zero corrections and under the adaptive
-    controller alone (nominal plant knowledge): identical observations, rewards and dones, through autoresets."""
-    spec = ResidualSpec()
+    controller alone, with the thesis's gains or the tuned ones (nominal plant knowledge): identical
+    observations, rewards and dones, through autoresets."""
+    spec = ResidualSpec(controller=name)
     residual = ResidualVecEnv(make_pivot_vec_env("PivotEnv-v0", n_envs=3, seed=3), spec)
     plain = make_pivot_vec_env("PivotEnv-v0", n_envs=3, seed=3)
-    controller = adaptive_agent(None, known=KnownPlant.from_plant(THESIS_TABLE_3_1))
+    build = adaptive_agent if name == "adaptive" else adaptive_tuned_agent
+    controller = build(None, known=KnownPlant.from_plant(THESIS_TABLE_3_1))
+    assert controller.name == name
     aug, obs = residual.reset(), plain.reset()
     state, start, ended = None, None, 0
     for _ in range(STEPS):
@@ -126,7 +130,10 @@ def test_the_penalty_charges_the_square_of_the_clipped_correction_and_nothing_el
         ({"gate": 0.02, "dead_zone": -0.01}, r"residual.dead_zone must be a number in \[0, 3.14159\], got -0.01"),
         ({"gate": 0.02, "dead_zone": 0.02}, r"residual.dead_zone \(0.02\) must be below residual.gate \(0.02\)"),
         ({"dead_zone": 0.01}, r"residual.dead_zone \(0.01\) must be below residual.gate \(0.0\)"),
-        ({"controller": "pid"}, r"residual.controller must be one of \['adaptive', 'model-free'\], got 'pid'"),
+        (
+            {"controller": "pid"},
+            r"residual.controller must be one of \['adaptive', 'adaptive-tuned', 'model-free'\], got 'pid'",
+        ),
         ({"scale": 0.0}, r"residual.scale must be a number in \(0, 2\], got 0.0"),
         ({"scale": float("nan")}, r"residual.scale must be a number in \(0, 2\], got nan"),
         ({"scale": True}, r"residual.scale must be a number in \(0, 2\], got True"),

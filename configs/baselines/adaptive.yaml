@@ -17,6 +17,7 @@ controller:
   mu_tors: 0.643e-3    # Table 5.2: the controller's own estimate (5.2.2/5.3.1 set 0.85e-3), m N^-gamma
   model: comb          # h/b parameterization (4.6/4.7) for init and mu_tors_hat: simpl | rot | comb
   force_limit: 50.0    # gripper force limit, N (not in the thesis; = PivotEnv-v0's default)
+  rate_weight: 1.0     # eq. 4.8 as printed: the measured rate error at full weight (not in the thesis)
 reference:
   lambda0: 2.5         # Table 5.2: lambda0 = 2.5 rad/s, eq. 4.1
   theta_d_deg: 0.0     # Table 5.2: theta_d = 0 deg (5.3.3 uses -80)
