@@ -1,4 +1,6 @@
-# Robust PPO (issue 13): a residual policy on the adaptive controller (agents/residual.py), trained from scratch
+# Robust PPO (issue 13): a residual policy on the adaptive controller with the gains for noisy, late sensors
+# (`adaptive-tuned`: k_s doubled, the rate error at half weight; docs/baselines.md; the thirteenth session's
+# change from the thesis's gains, docs/training.md) (agents/residual.py), trained from scratch
 # with every sim-to-real factor randomized from its ideal end to the realistic preset's far end (the benchmark's
 # single-factor conditions are corners of this box). The policy sees the observation and the controller's
 # action, and adds at most +-0.1 (normalized: +-2.5 N at the 50 N limit) to it (0.05, 0.2 and 0.3 were worse:
@@ -14,7 +16,7 @@ PivotEnvRealistic-v0:
   n_timesteps: !!float 1e6   # the learning rate decays to 0 over it
   policy: MlpPolicy
   normalize: true
-  residual: {controller: adaptive, scale: 0.1, penalty: 0.05, gate: 0.017453292519943295,
+  residual: {controller: adaptive-tuned, scale: 0.1, penalty: 0.05, gate: 0.017453292519943295,
             dead_zone: 0.004363323129985824}  # 1 deg and 0.25 deg, in rad
   n_steps: 64              # 32 x 64 = 2048 steps per update
   batch_size: 256

@@ -1,7 +1,10 @@
-# Robust SAC (issue 13): the same residual on the adaptive controller (gated: no weight below 0.25 deg of
+# Robust SAC (issue 13): the same residual on `adaptive-tuned` (gated: no weight below 0.25 deg of
 # observed tracking error, full from 1 deg), the same reward penalty and the same randomization as
 # configs/ppo_robust.yml (see there), trained with configs/sac.yml's settings (4 native envs, half a gradient step
-# per transition, 3-step TD targets). Ungated, five seeds pooled gave 13/14 conditions passed (`low` 94 %) and
+# per transition, 3-step TD targets). One change of the reward, for SAC only: effort 0.1 (default 0.5) and
+# overshoot 60 per deg (default 20). With the default reward the SAC residual learned to grip less than
+# `adaptive-tuned` and ran past the goal at low mu_tors (`low` 83 % and 71 % on two seeds, the controller alone
+# 100 %); PPO's residual did not (docs/training.md, thirteenth session). Ungated, five seeds pooled gave 13/14 conditions passed (`low` 94 %) and
 # RMS below the adaptive controller on 4/14; the 1 deg gate without the dead zone RMS 7/14 but `low` 89 %
 # (docs/training.md). pivot-gym train only (rl_zoo3 has no residual):
 #   pivot-gym train --algo sac --env PivotEnvRealistic-v0 --config configs/sac_robust.yml --seed 0 \
@@ -11,7 +14,7 @@ PivotEnvRealistic-v0:
   n_timesteps: !!float 1.5e5
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: false}
-  residual: {controller: adaptive, scale: 0.1, penalty: 0.05, gate: 0.017453292519943295,
+  residual: {controller: adaptive-tuned, scale: 0.1, penalty: 0.05, gate: 0.017453292519943295,
             dead_zone: 0.004363323129985824}  # 1 deg and 0.25 deg, in rad, as configs/ppo_robust.yml
   learning_rate: !!float 1e-3
   buffer_size: 150000
@@ -26,6 +29,7 @@ PivotEnvRealistic-v0:
   policy_kwargs:
     net_arch: [64, 64]
   env_kwargs:
+    reward_weights: {effort: 0.1, overshoot: 60.0}  # SAC only: see the header
     # Each section replaces the preset's (gym.make merges keyword arguments one level deep), so every range is
     # restated from 0 (or the ideal value) up to the preset's upper end; tests/test_curriculum.py checks it.
     randomize:

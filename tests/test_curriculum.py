@@ -105,13 +105,13 @@ IDEAL_ACTUATOR = {"dead_time": 0.0, "tau": 0.0, "quantization": 0.0, "gain": 1.0
 
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
 def test_the_robust_config_spans_each_factor_from_ideal_to_the_presets_far_end(algo):
-    """configs/<algo>_robust.yml (what robust-<algo> ships from): a residual on the adaptive controller; every sensor
+    """configs/<algo>_robust.yml (what robust-<algo> ships from): a residual on adaptive-tuned; every sensor
     and actuator range holds the ideal value and reaches the preset's far end; the physical ranges are the preset's
     with mu_tors widened past the benchmark's low and high conditions."""
     from pivot_gym.agents.evaluate import CONDITIONS
 
     cfg = load_train_config(algo, CONFIG_DIR / f"{algo}_robust.yml", REALISTIC_ID)
-    assert cfg.residual is not None and cfg.residual.controller == "adaptive"
+    assert cfg.residual is not None and cfg.residual.controller == "adaptive-tuned"
     kw = cfg.env_kwargs
     for channel, preset in REALISTIC_KWARGS["sensors"].items():
         mine = _ranges(kw["sensors"][channel])
@@ -135,11 +135,17 @@ def test_the_robust_config_spans_each_factor_from_ideal_to_the_presets_far_end(a
 
 
 def test_robust_ppo_and_robust_sac_train_on_the_same_distribution_with_the_same_residual():
-    # The benchmark compares the two robust agents; that is fair only if only the algorithm differs.
+    # The benchmark compares the two robust agents; that is fair only if they see the same episodes and the same
+    # controller. Since the thirteenth session SAC's reward weighs effort and overshoot differently (its residual
+    # ran past the goal with the default reward; configs/sac_robust.yml); nothing else differs.
     ppo = load_train_config("ppo", CONFIG_DIR / "ppo_robust.yml", REALISTIC_ID)
     sac = load_train_config("sac", CONFIG_DIR / "sac_robust.yml", REALISTIC_ID)
-    assert ppo.env_kwargs == sac.env_kwargs
+    sac_env = dict(sac.env_kwargs)
+    assert sac_env.pop("reward_weights") == {"effort": 0.1, "overshoot": 60.0}
+    assert "reward_weights" not in ppo.env_kwargs
+    assert ppo.env_kwargs == sac_env
     assert ppo.residual == sac.residual
+    assert ppo.residual.controller == "adaptive-tuned"
     # the gate, full weight from 1 deg of observed tracking error and none below 0.25 deg (docs/training.md)
     assert ppo.residual.gate == pytest.approx(np.deg2rad(1.0))
     assert ppo.residual.dead_zone == pytest.approx(np.deg2rad(0.25))
