@@ -5,9 +5,10 @@ provenance (:mod:`pivot_gym.agents.provenance`) in every result file.
 Agents: the shipped learned policies (``agents/pretrained/ppo``, ``sac``: one training seed each;
 ``robust-ppo``, ``robust-sac``: a folder of seed folders, when shipped) or ``--policy NAME=DIR``
 (a run folder, or a folder of seed run folders); the scripted baselines (adaptive, section 4.1;
-model-free, 4.2; model-free without reference, 4.18; constant force; the privileged known-mu
-oracle) at the env's 10 ms period; and the adaptive and model-free controllers at the thesis's
-1e-4 s period (``adaptive@1e-4s``, ``model-free@1e-4s``) on a subset of the suite
+adaptive-tuned, the same law with gains for noisy, late sensors; model-free, 4.2; model-free
+without reference, 4.18; constant force; the privileged known-mu oracle) at the env's 10 ms
+period; and the adaptive and model-free controllers at the thesis's 1e-4 s period
+(``adaptive@1e-4s``, ``model-free@1e-4s``) on a subset of the suite
 (:data:`DESIGN_RATE_CONDITIONS`, for their cost). Every seed of every agent faces the same episodes.
 
 Results (``--out``, replaced whole): benchmark.md (the summary table, then the per-condition
@@ -820,7 +821,8 @@ def _description() -> str:
         "",
         "Agents: the shipped learned policies (ppo, sac; robust-ppo, robust-sac with several training seeds,",
         "when shipped) or --policy NAME=DIR; the scripted baselines: adaptive (thesis section 4.1),",
-        "model-free (4.2), model-free without reference (4.18), constant force, the privileged",
+        "adaptive-tuned (the same law, gains for noisy, late sensors; not the thesis's), model-free (4.2),",
+        "model-free without reference (4.18), constant force, the privileged",
         "adaptive-oracle (handed the true mu_tors); and "
         + ", ".join(DESIGN_RATE_AGENTS)
         + f" (every {RATE_LABEL} s plant step, on",

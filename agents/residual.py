@@ -122,7 +122,8 @@ class ResidualSpec:
             "force_limit": self.force_limit,
             "normalized_action": True,
         }
-        if self.controller.startswith("adaptive"):  # the nominal object and contact, whatever an episode draws
+        # The nominal object and contact, whatever an episode draws.
+        if self.controller in ("adaptive", "adaptive-tuned"):
             settings["known"] = KnownPlant.from_plant(THESIS_TABLE_3_1)
         return make_agent(self.controller, None, **settings)
 

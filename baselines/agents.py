@@ -205,12 +205,16 @@ def adaptive_agent(
 
 
 def adaptive_tuned_agent(
-    info: Mapping | None = None, *, known: KnownPlant | None = None, **env_settings: Any
+    info: Mapping | None = None,
+    *,
+    params: AdaptiveParams | None = None,
+    known: KnownPlant | None = None,
+    **env_settings: Any,
 ) -> ControllerAgent:
     """The adaptive law with configs/baselines/adaptive_tuned.yaml's gains for noisy, late sensors (rate error at
-    half weight, k_s doubled); not the thesis's controller, which is :func:`adaptive_agent`."""
+    half weight, k_s doubled) unless ``params``; not the thesis's controller, which is :func:`adaptive_agent`."""
     settings = _env_settings(info, **env_settings)
-    p = load_config("adaptive_tuned").controller_as(AdaptiveParams)
+    p = params if params is not None else load_config("adaptive_tuned").controller_as(AdaptiveParams)
     ctrl = AdaptiveController(_with_limit(p, settings["force_limit"]), _known(info, known))
     return ControllerAgent(ctrl, name="adaptive-tuned", **settings)
 

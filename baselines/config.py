@@ -6,8 +6,9 @@ A file looks like::
     controller: {...}       # exactly the fields of AdaptiveParams / ModelFreeParams / ...
     reference: {...}        # exactly the fields of ReferenceSettings (optional for constant)
 
-An unknown key raises (naming the key and the file), a missing key raises, and so does a value
-of the wrong type. Numbers written as strings are accepted when float() parses them, because
+An unknown key raises (naming the key and the file), a missing key raises unless its field has a
+default (e.g. ``rate_weight``, added after files had been written), and so does a value of the
+wrong type. Numbers written as strings are accepted when float() parses them, because
 PyYAML (YAML 1.1) reads ``7.5e3`` -- no exponent sign -- as a string.
 """
 
@@ -124,11 +125,17 @@ def from_mapping(cls: type[T], data: Any, *, source: str, section: str) -> T:
     unknown = [k for k in data if k not in names]
     if unknown:
         raise ConfigError(f"{where}: unknown key(s) {unknown} for {cls.__name__}; valid keys: {names}")
-    missing = [n for n in names if n not in data]
+    # A field with a default may be left out (rate_weight came after files had been written); the rest may not.
+    required = [
+        f.name
+        for f in dataclasses.fields(cls)
+        if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+    ]
+    missing = [n for n in required if n not in data]
     if missing:
         raise ConfigError(f"{where}: missing key(s) {missing} for {cls.__name__}")
     hints = typing.get_type_hints(cls)
-    kwargs = {n: _coerce(data[n], hints[n], f"{where} {n}") for n in names}
+    kwargs = {n: _coerce(data[n], hints[n], f"{where} {n}") for n in names if n in data}
     try:
         return cls(**kwargs)
     except (TypeError, ValueError) as exc:

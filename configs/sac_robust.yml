@@ -4,9 +4,10 @@
 # per transition, 3-step TD targets). One change of the reward, for SAC only: effort 0.1 (default 0.5) and
 # overshoot 60 per deg (default 20). With the default reward the SAC residual learned to grip less than
 # `adaptive-tuned` and ran past the goal at low mu_tors (`low` 83 % and 71 % on two seeds, the controller alone
-# 100 %); PPO's residual did not (docs/training.md, thirteenth session). Ungated, five seeds pooled gave 13/14 conditions passed (`low` 94 %) and
-# RMS below the adaptive controller on 4/14; the 1 deg gate without the dead zone RMS 7/14 but `low` 89 %
-# (docs/training.md). pivot-gym train only (rl_zoo3 has no residual):
+# 100 %); PPO's residual did not (docs/training.md, thirteenth session). Until the twelfth session, on the
+# thesis's gains: ungated, five seeds pooled gave 13/14 conditions passed (`low` 94 %) and RMS below the adaptive
+# controller on 4/14; the 1 deg gate without the dead zone RMS 7/14 but `low` 89 % (docs/training.md).
+# pivot-gym train only (rl_zoo3 has no residual):
 #   pivot-gym train --algo sac --env PivotEnvRealistic-v0 --config configs/sac_robust.yml --seed 0 \
 #       --out runs/robust-sac/seed0
 PivotEnvRealistic-v0:

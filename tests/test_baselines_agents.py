@@ -191,8 +191,9 @@ def test_rate_weight_scales_the_measured_rate_error_and_nothing_else():
         )
         np.testing.assert_allclose(force, force_1, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(new, new_1, rtol=1e-12, atol=1e-9)
-    # w = 1 is the printed law bit for bit, and a weight outside [0, 1] is refused by name.
-    one = AdaptiveController(dataclasses.replace(thesis, rate_weight=1), known)
+    # w = 1 is the printed law bit for bit (an array of ones takes the multiply the scalar 1 skips), and a weight
+    # outside [0, 1] is refused by name.
+    one = AdaptiveController(dataclasses.replace(thesis, rate_weight=np.ones(n)), known)
     args = (state, 1.0, theta, omega, theta_ref, omega_ref, alpha_ref, 0.01)
     f_one, _ = one.update(*args)
     f_thesis, _ = AdaptiveController(thesis, known).update(*args)

@@ -73,6 +73,10 @@ def test_unknown_key_raises_naming_key_and_file(tmp_path):
 def test_missing_key_raises(tmp_path):
     with pytest.raises(ConfigError, match=r"missing key\(s\) \['lam'\]"):
         load_config(write(tmp_path, GOOD.replace("  lam: 10\n", "")))
+    # A field with a default may be left out: a file written before rate_weight existed loads with the printed law.
+    old_file = load_config(write(tmp_path, GOOD.replace("  rate_weight: 1\n", "")))
+    assert old_file.controller.rate_weight == 1.0
+    assert old_file.controller == load_config(write(tmp_path, GOOD)).controller
 
 
 def test_unknown_top_level_and_kind(tmp_path):

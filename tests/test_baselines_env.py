@@ -93,7 +93,8 @@ def test_adaptive_beats_constant_force_on_the_thesis_task():
 def test_tuned_adaptive_gains_survive_the_realistic_rate_reading_that_the_thesis_gains_do_not():
     # configs/baselines/adaptive_tuned.yaml exists for PivotEnvRealistic-v0's rate reading (noisy, late, held):
     # on 200 of its episodes (a draw of --seed 1, not the benchmark's --seed 0) the thesis's gains lose 14 and
-    # the tuned ones 4 (docs/baselines.md); with the rate reading exact both succeed on every one.
+    # the tuned ones 4 (docs/baselines.md); on the same episodes with the rate reading exact, the thesis's gains
+    # lose 4 and the tuned ones 6: the rate reading is what costs the thesis's gains their 10 other episodes.
     import copy
 
     from pivot_gym.agents.evaluate import Condition, evaluate_agents
@@ -102,11 +103,12 @@ def test_tuned_adaptive_gains_survive_the_realistic_rate_reading_that_the_thesis
     real = SUITE["realistic"]
     exact_rate = copy.deepcopy(dict(real.env_kwargs))
     exact_rate["sensors"] = {k: v for k, v in exact_rate["sensors"].items() if k != "rate"}
-    conditions = {"realistic": real, "exact-rate": Condition("exact-rate", real.mu_tors, real.source, "", exact_rate)}
+    # The same name draws the same episodes (evaluate.episode_options), so only the rate reading differs.
+    conditions = {"realistic": real, "exact-rate": Condition("realistic", real.mu_tors, real.source, "", exact_rate)}
     wins = {}
     for spec in agent_specs(["adaptive", "adaptive-tuned"], {}, trust=False):
         for name, condition in conditions.items():
             eps = next(iter(evaluate_agents(spec.blocks, [condition], 200, seed=1).values()))
             wins[spec.name, name] = sum(e.metrics["success"] > 0 for e in eps)
     assert wins["adaptive", "realistic"] <= 190 and wins["adaptive-tuned", "realistic"] >= 194, wins
-    assert wins["adaptive", "exact-rate"] == wins["adaptive-tuned", "exact-rate"] == 200, wins
+    assert wins["adaptive", "exact-rate"] >= 194 and wins["adaptive-tuned", "exact-rate"] >= 192, wins

@@ -1,9 +1,9 @@
 # The adaptive controller of section 4.1 with two gains changed for noisy, late sensors (not the
 # thesis's: its row is `adaptive`). Loaded strictly onto baselines.adaptive.AdaptiveParams.
 # Chosen on PivotEnvRealistic-v0 episodes the benchmark does not play (400 each of --seed 1, 2, 3;
-# docs/baselines.md, "A gain set for realistic sensors"): the `realistic` condition's failures come
-# from the rate reading (1-5 deg/s noise, up to 30 ms late, held for up to 33 ms): without its noise
-# the thesis's gains succeed on 97 %, without its delay 99 %, against 92 % with both. Halving the rate
+# docs/baselines.md, "A gain set for realistic sensors"): of the thesis gains' `realistic` failures
+# (34 of 400) the rate reading's delay (up to 30 ms late, held for up to 33 ms) accounts for 24, its
+# noise (1-5 deg/s) for 18, the angle's bias for 17 (they overlap). Halving the rate
 # error's weight in s (4.8) and doubling k_s keeps the rate term's gain (k_s w = 23) and doubles the
 # angle term's (k_s lam = 460): 98 % there, and 25-27 % less RMS on the suite's other conditions.
 kind: adaptive
