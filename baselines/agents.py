@@ -190,6 +190,21 @@ def _with_limit(params: Any, force_limit: float) -> Any:
     return dataclasses.replace(params, force_limit=min(params.force_limit, force_limit))
 
 
+def _adaptive_law(
+    config: str,
+    name: str,
+    info: Mapping | None,
+    params: AdaptiveParams | None,
+    known: KnownPlant | None,
+    env_settings: Mapping[str, Any],
+) -> ControllerAgent:
+    """The adaptive law (section 4.1) with ``params``, else configs/baselines/<config>.yaml's, as agent ``name``."""
+    settings = _env_settings(info, **env_settings)
+    p = params if params is not None else load_config(config).controller_as(AdaptiveParams)
+    ctrl = AdaptiveController(_with_limit(p, settings["force_limit"]), _known(info, known))
+    return ControllerAgent(ctrl, name=name, **settings)
+
+
 def adaptive_agent(
     info: Mapping | None = None,
     *,
@@ -198,10 +213,7 @@ def adaptive_agent(
     **env_settings: Any,
 ) -> ControllerAgent:
     """Adaptive controller (section 4.1), configs/baselines/adaptive.yaml unless ``params``."""
-    settings = _env_settings(info, **env_settings)
-    p = params if params is not None else load_config("adaptive").controller_as(AdaptiveParams)
-    ctrl = AdaptiveController(_with_limit(p, settings["force_limit"]), _known(info, known))
-    return ControllerAgent(ctrl, name="adaptive", **settings)
+    return _adaptive_law("adaptive", "adaptive", info, params, known, env_settings)
 
 
 def adaptive_tuned_agent(
@@ -213,10 +225,7 @@ def adaptive_tuned_agent(
 ) -> ControllerAgent:
     """The adaptive law with configs/baselines/adaptive_tuned.yaml's gains for noisy, late sensors (rate error at
     half weight, k_s doubled) unless ``params``; not the thesis's controller, which is :func:`adaptive_agent`."""
-    settings = _env_settings(info, **env_settings)
-    p = params if params is not None else load_config("adaptive_tuned").controller_as(AdaptiveParams)
-    ctrl = AdaptiveController(_with_limit(p, settings["force_limit"]), _known(info, known))
-    return ControllerAgent(ctrl, name="adaptive-tuned", **settings)
+    return _adaptive_law("adaptive_tuned", "adaptive-tuned", info, params, known, env_settings)
 
 
 def oracle_agent(
