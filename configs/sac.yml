@@ -5,9 +5,13 @@
 # Fifth session (issue 11): SAC's wall time is its Python per call: ~6 ms per gradient step and ~2.5 ms per
 # env step collected one at a time (the kernel is ~0.1 ms), so 4 native envs per call, half a gradient step
 # per transition, and 3-step TD targets so that each teaches more (docs/training.md).
+# Fourteenth session (issue 11): the angle and rate readings carry Gaussian noise in training, its sigma drawn
+# per episode from U[0, 0.25 deg] and U[0, 2.5 deg/s] (half the `sensor-noise` condition's); the plant, the
+# actuator and the other readings stay ideal. Without it this recipe's policy became a high-gain function of the
+# observed angle and failed every `sensor-noise` episode (0-3 of 52; the previous recipe 40-44).
 PivotEnv-v0:
   n_envs: 4                # 4 transitions per batched env call and policy forward
-  n_timesteps: !!float 3e5  # 95 % within ~100k; the rest refines (nominal RMS 0.22 -> 0.11 deg against 1.5e5)
+  n_timesteps: !!float 3e5  # the last 1.5e5 refine: nominal RMS 0.31 -> 0.23 deg, `sensor-noise` 0 -> 49 of 52
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: false}
   learning_rate: !!float 1e-3
@@ -22,3 +26,7 @@ PivotEnv-v0:
   ent_coef: auto
   policy_kwargs:
     net_arch: [64, 64]
+  env_kwargs:
+    sensors:               # sigma in rad and rad/s: U[0, 0.25 deg], U[0, 2.5 deg/s] per episode
+      angle: {sigma: [0.0, 0.004363323129985824]}
+      rate: {sigma: [0.0, 0.04363323129985824]}
