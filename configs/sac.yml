@@ -8,7 +8,7 @@
 # Fourteenth session (issue 11): the angle and rate readings carry Gaussian noise in training, its sigma drawn
 # per episode from U[0, 0.25 deg] and U[0, 2.5 deg/s] (half the `sensor-noise` condition's); the plant, the
 # actuator and the other readings stay ideal. Without it this recipe's policy became a high-gain function of the
-# observed angle and failed every `sensor-noise` episode (0-3 of 52; the previous recipe 40-44).
+# observed angle and failed nearly every `sensor-noise` episode (0-3 of 52 on two seeds; the previous recipe 40-44).
 PivotEnv-v0:
   n_envs: 4                # 4 transitions per batched env call and policy forward
   n_timesteps: !!float 3e5  # the last 1.5e5 refine: nominal RMS 0.31 -> 0.23 deg, `sensor-noise` 0 -> 49 of 52
