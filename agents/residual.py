@@ -43,7 +43,9 @@ __all__ = ["CONFIG_KEYS", "CONTROLLERS", "ResidualSpec", "ResidualVecEnv", "augm
 
 # The controllers a residual can sit on: the adaptive one (section 4.1), the same law with the gains for noisy,
 # late sensors (configs/baselines/adaptive_tuned.yaml) and the model-free one (section 4.2).
-CONTROLLERS = ("adaptive", "adaptive-tuned", "model-free")
+# The adaptive laws are handed the nominal object and contact (KnownPlant), as their agents are in the benchmark.
+ADAPTIVE_CONTROLLERS = ("adaptive", "adaptive-tuned")
+CONTROLLERS = (*ADAPTIVE_CONTROLLERS, "model-free")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -123,7 +125,7 @@ class ResidualSpec:
             "normalized_action": True,
         }
         # The nominal object and contact, whatever an episode draws.
-        if self.controller in ("adaptive", "adaptive-tuned"):
+        if self.controller in ADAPTIVE_CONTROLLERS:
             settings["known"] = KnownPlant.from_plant(THESIS_TABLE_3_1)
         return make_agent(self.controller, None, **settings)
 
