@@ -19,10 +19,24 @@ from pivot_gym.agents.run_contents import checkpoint_folder
 from pivot_gym.agents.saving import save_artifacts
 from pivot_gym.agents.stack import build_vec_stack, env_record
 from pivot_gym.agents.stopping import STOP_CALLBACK, STOP_RECORD, SuccessRule, saving
-from pivot_gym.agents.train_config import EVAL_SEED_OFFSET, MAX_EVAL_ENVS, TrainConfig, TrainSettings
+from pivot_gym.agents.train_config import (
+    DEFAULT_EVAL_FREQ,
+    EVAL_SEED_OFFSET,
+    MAX_EVAL_ENVS,
+    TrainConfig,
+    TrainSettings,
+)
 from pivot_gym.io import write_json
 
-__all__ = ["MAX_EVAL_ENVS", "AtomicCheckpoint", "SaveNormOnBest", "StopAtSuccess", "make_callbacks"]
+__all__ = [
+    "MAX_EVAL_ENVS",
+    "AtomicCheckpoint",
+    "SaveNormOnBest",
+    "StopAtSuccess",
+    "eval_freq",
+    "make_callbacks",
+    "stop_runs",
+]
 
 
 class AtomicCheckpoint(BaseCallback):
@@ -106,7 +120,9 @@ class StopAtSuccess(BaseCallback):
     env's settings, and training ends once ``evaluations`` of these in a row succeed on at least ``success`` of them.
 
     ``pivot-gym train`` gives it the run's evaluation stack, seed and train_info (:meth:`attach`), where it records
-    the rule, every evaluation and where it stopped (``train_info["stop_at_success"]``); elsewhere (rl-zoo3) it
+    the rule, every evaluation and where it stopped (``train_info["stop_at_success"]``), and, where the run has no
+    periodic evaluation, a ``save_best`` that writes the ``best_*`` files at each evaluation whose success rate is
+    the highest so far (ties: the later policy); elsewhere (rl-zoo3) it
     builds a native evaluation env of the training env's id and kwargs itself, seeded 0. The evaluations play
     their own env with frozen statistics and draw from no generator training uses: the run is the run without the
     stop, cut short.
@@ -118,11 +134,14 @@ class StopAtSuccess(BaseCallback):
         self.eval_env: Any = None
         self.seed = 0
         self.next = 0
+        self.save_best: Any = None
+        self.best = -1.0
         self.record: dict[str, Any] = {**self.rule.to_json(), "history": [], "stopped_at": None, "reason": None}
 
-    def attach(self, eval_env: Any, seed: int, info: dict[str, Any]) -> StopAtSuccess:
-        """Evaluate on ``eval_env`` (one env per episode) seeded ``seed``; record into ``info``."""
-        self.eval_env, self.seed = eval_env, seed
+    def attach(self, eval_env: Any, seed: int, info: dict[str, Any], save_best: Any = None) -> StopAtSuccess:
+        """Evaluate on ``eval_env`` (one env per episode) seeded ``seed``; record into ``info``; ``save_best(model)``
+        (or None) at each evaluation as good as the best so far."""
+        self.eval_env, self.seed, self.save_best = eval_env, seed, save_best
         info[STOP_RECORD] = self.record  # a resumed run's evaluations join it (stopping.stopped_at_success)
         return self
 
@@ -134,6 +153,7 @@ class StopAtSuccess(BaseCallback):
         start = self.num_timesteps
         # evaluations recorded past the step this run continues from (a checkpoint before them) are not its own
         self.record["history"] = [h for h in self.record["history"] if h[0] <= start]
+        self.best = max((h[1] for h in self.record["history"]), default=-1.0)
         self.next = (start // self.rule.every + 1) * self.rule.every
 
     def _on_step(self) -> bool:
@@ -144,6 +164,9 @@ class StopAtSuccess(BaseCallback):
         rate = success_rate(self.model, self.eval_env, self.seed)
         self.record["history"].append([int(self.num_timesteps), rate])
         self.logger.record("stop/success_rate", rate)
+        if self.save_best is not None and rate >= self.best:
+            self.best = rate
+            self.save_best(self.model)
         rates = [h[1] for h in self.record["history"]]
         if not self.rule.stops(rates):
             return True
@@ -186,16 +209,20 @@ def make_callbacks(
     cfg: TrainConfig, settings: TrainSettings, vec_env: str, vec_norm: Any, info: dict[str, Any]
 ) -> list[BaseCallback]:
     """The run's own callbacks: checkpoints every ``settings.checkpoint_freq`` steps, an evaluation every
-    ``settings.eval_freq`` steps (each 0: none), and the config's early stop where it has one and the run takes
-    the config's budget (an explicit ``settings.timesteps`` trains exactly that many steps: the stop is off and
-    ``info`` says so). ``vec_env`` is the training envs' resolved kind, ``vec_norm`` their VecNormalize (or None),
+    ``settings.eval_freq`` steps (each 0: none; :func:`eval_freq` resolves None), and the config's early stop where
+    it has one and the run takes the config's budget (an explicit ``settings.timesteps`` trains exactly that many
+    steps: the stop is off and ``info`` says so). Without a periodic evaluation the stop's evaluations write the
+    ``best_*`` files. ``vec_env`` is the training envs' resolved kind, ``vec_norm`` their VecNormalize (or None),
     ``info`` the run's train_info so far (the checkpoints' train_info, and where the stop records itself)."""
     env = env_record(cfg)
     callbacks: list[BaseCallback] = []
     if settings.checkpoint_freq > 0:
         callbacks.append(AtomicCheckpoint(settings.checkpoint_freq, settings.out, vec_norm, info, env))
-    if settings.eval_freq > 0:
-        callbacks.append(_evaluation(cfg, settings, vec_env, vec_norm, SaveNormOnBest(settings.out, vec_norm, env)))
+    every = eval_freq(cfg, settings)
+    if every > 0:
+        callbacks.append(
+            _evaluation(cfg, settings, every, vec_env, vec_norm, SaveNormOnBest(settings.out, vec_norm, env))
+        )
     for name, kwargs in cfg.callback:
         if name != STOP_CALLBACK:
             continue
@@ -211,12 +238,34 @@ def make_callbacks(
             evaluation=True,
             normalize=cfg.normalize if vec_norm is not None else None,
         ).env
-        callbacks.append(StopAtSuccess(**kwargs).attach(eval_env, settings.seed + EVAL_SEED_OFFSET, info))
+        save_best = None if every > 0 else _best_saver(settings.out, vec_norm, env)
+        callbacks.append(StopAtSuccess(**kwargs).attach(eval_env, settings.seed + EVAL_SEED_OFFSET, info, save_best))
     return callbacks
 
 
+def stop_runs(cfg: TrainConfig, settings: TrainSettings) -> bool:
+    """Whether the config's early stop runs: it has one and the run takes the config's budget."""
+    return settings.timesteps is None and any(name == STOP_CALLBACK for name, _ in cfg.callback)
+
+
+def eval_freq(cfg: TrainConfig, settings: TrainSettings) -> int:
+    """Env steps between the run's periodic evaluations: ``settings.eval_freq``, or where it is None
+    :data:`DEFAULT_EVAL_FREQ` (none where the early stop runs: the stop's evaluations are the run's)."""
+    if settings.eval_freq is not None:
+        return settings.eval_freq
+    return 0 if stop_runs(cfg, settings) else DEFAULT_EVAL_FREQ
+
+
+def _best_saver(out: Path, vec_norm: Any, env: dict[str, Any]) -> Any:
+    def save(model: Any) -> None:
+        with saving():
+            save_artifacts(model, out, vec_norm, prefix="best_", env=env)
+
+    return save
+
+
 def _evaluation(
-    cfg: TrainConfig, settings: TrainSettings, vec_env: str, vec_norm: Any, on_best: BaseCallback
+    cfg: TrainConfig, settings: TrainSettings, every: int, vec_env: str, vec_norm: Any, on_best: BaseCallback
 ) -> EvalCallback:
     """Deterministic evaluation of ``settings.eval_episodes`` episodes on the training stack built for evaluation
     (seeded ``seed + EVAL_SEED_OFFSET``; its frozen statistics synchronized from the training env at every
@@ -235,7 +284,7 @@ def _evaluation(
     return EvalCallback(
         eval_env,
         n_eval_episodes=settings.eval_episodes,
-        eval_freq=max(settings.eval_freq // cfg.n_envs, 1),
+        eval_freq=max(every // cfg.n_envs, 1),
         callback_on_new_best=on_best,
         log_path=str(settings.out / "eval"),
         deterministic=True,

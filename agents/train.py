@@ -33,7 +33,7 @@ from pivot_gym.agents.run_start import SEEDS, RunPlan, command_line, opened_run
 from pivot_gym.agents.saving import save_artifacts
 from pivot_gym.agents.stack import VEC_ENVS, VecStack, build_vec_stack, env_record
 from pivot_gym.agents.stopping import TrainingStopped, signals_deferred, stop_on_sigterm, stopped_at_success
-from pivot_gym.agents.train_config import TrainConfig, TrainSettings
+from pivot_gym.agents.train_config import DEFAULT_EVAL_FREQ, TrainConfig, TrainSettings
 from pivot_gym.argparsing import HelpFormatter
 from pivot_gym.io import atomic_write, write_json
 from pivot_gym.openmp import sleep_idle_openmp_threads
@@ -278,7 +278,8 @@ def _parser() -> argparse.ArgumentParser:
         "--eval-freq",
         type=_nonnegative_int,
         default=_DEFAULT["eval_freq"],
-        help="env steps between evaluations (0: none)",
+        help=f"env steps between evaluations (0: none; default {DEFAULT_EVAL_FREQ}, or where the config stops at "
+        "success only the stop's evaluations, which then write the best_* files)",
     )
     parser.add_argument(
         "--eval-episodes", type=_positive_int, default=_DEFAULT["eval_episodes"], help="episodes per evaluation"

@@ -15,12 +15,15 @@ from pivot_gym.agents.config_schema import SCHEDULE_KEYS, ConfigError, linear_sc
 from pivot_gym.agents.stopping import STOP_CALLBACK, SuccessRule
 from pivot_gym.agents.zoo import import_class
 
-__all__ = ["EVAL_SEED_OFFSET", "MAX_EVAL_ENVS", "TrainConfig", "TrainSettings"]
+__all__ = ["DEFAULT_EVAL_FREQ", "EVAL_SEED_OFFSET", "MAX_EVAL_ENVS", "TrainConfig", "TrainSettings"]
 
 # A run's evaluation env i is seeded seed + EVAL_SEED_OFFSET + i (apart from the training envs' seed + i); its
 # evaluation episodes run side by side in one native vector env, at most MAX_EVAL_ENVS at a time.
 EVAL_SEED_OFFSET = 10_000
 MAX_EVAL_ENVS = 50
+# Env steps between periodic evaluations of a run without an early stop (a run with one evaluates at the stop's
+# steps: a second evaluation beside it cost a sixth of the default command's time).
+DEFAULT_EVAL_FREQ = 20_000
 
 
 @dataclass
@@ -114,15 +117,16 @@ class TrainSettings:
     ``overwrite`` (replace the run it holds). ``trust``: let ``resume`` load SB3's pickled files (loading a pickle
     runs code from it). ``timesteps``: env steps in all (None: the config's n_timesteps). ``eval_freq``
     and ``checkpoint_freq``: env steps between evaluations of ``eval_episodes`` episodes and between checkpoints
-    (0: none). ``threads``: the torch and numba thread budget. ``verbose``: SB3's verbosity. ``vec_env``: one of
-    :data:`pivot_gym.agents.stack.VEC_ENVS`. ``init_from``: a run or policy folder in the safe form whose weights
-    and observation statistics a new run starts from.
+    (0: none); ``eval_freq`` None: :data:`DEFAULT_EVAL_FREQ`, or none where the config's early stop runs (its
+    evaluations then write the ``best_*`` files). ``threads``: the torch and numba thread budget. ``verbose``:
+    SB3's verbosity. ``vec_env``: one of :data:`pivot_gym.agents.stack.VEC_ENVS`. ``init_from``: a run or policy
+    folder in the safe form whose weights and observation statistics a new run starts from.
     """
 
     out: Path
     seed: int = 0
     timesteps: int | None = None
-    eval_freq: int = 20_000
+    eval_freq: int | None = None
     eval_episodes: int = 10
     checkpoint_freq: int = 50_000
     progress_bar: bool = True

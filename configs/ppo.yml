@@ -17,7 +17,9 @@ PivotEnv-v0:
   # over the training range, exact readings: the benchmark's `randomized`), and two evaluations in a row with
   # >= 95 % success end the run. Seed 0 passes at 760k and 800k; the other 2.2M steps refine the tracking (nominal
   # RMS 0.23 -> 0.12 deg) at 4x the time. An evaluation costs about a fifth of 20k training steps: every 40k
-  # halves that for a stop later by 20k steps on average. `--timesteps N` trains exactly N steps, without the stop.
+  # halves that for a stop later by 20k steps on average. These are the run's only evaluations (no periodic one
+  # unless --eval-freq asks): the best of them writes the best_* files. `--timesteps N` trains exactly N steps,
+  # without the stop.
   callback:
     - pivot_gym.agents.callbacks.StopAtSuccess: {success: 0.95, evaluations: 2, episodes: 50, every: 40000}
   n_steps: 32              # 64 x 32 = 2048 steps per update, each env's share spanning 0.32 s of its episode

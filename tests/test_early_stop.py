@@ -96,6 +96,29 @@ def test_training_stops_at_that_evaluation_and_says_so(tmp_path, scripted):
     assert json.loads((out / "manifest.json").read_text())["num_timesteps"] == 640  # the final save is the stop's
 
 
+def test_by_default_the_stops_evaluations_are_the_runs_and_write_the_best_files(tmp_path, scripted):
+    """eval_freq None with the stop on: no periodic evaluation beside the stop's (it cost a sixth of the default
+    command), and the best_* files are the policy of the stop's best evaluation (ties: the later one)."""
+    out = tmp_path / "run"
+    info = _train(_config(tmp_path), out, eval_freq=None)
+    assert scripted == [128, 256, 384, 512, 640] and info["timesteps_done"] == 640
+    assert not (out / "eval").exists()  # SB3's EvalCallback writes its log there
+    best = json.loads((out / "best_manifest.json").read_text())
+    assert best["num_timesteps"] == 512  # rates 0, 1, 0.5, 1, 0.95: the second 1.0
+    assert set(best["files"]) >= {"best_policy.pt", "best_normalization.json", "best_model.zip"}
+
+
+def test_the_default_evaluation_frequency_depends_on_whether_the_stop_runs(tmp_path):
+    cfg = load_train_config("ppo", _config(tmp_path))
+    plain = tmp_path / "plain.yml"
+    plain.write_text(BASE)
+    no_stop = load_train_config("ppo", plain)
+    assert callbacks.eval_freq(cfg, TrainSettings(tmp_path / "a")) == 0
+    assert callbacks.eval_freq(cfg, TrainSettings(tmp_path / "a", timesteps=512)) == 20_000  # the stop is off
+    assert callbacks.eval_freq(no_stop, TrainSettings(tmp_path / "a")) == 20_000
+    assert callbacks.eval_freq(cfg, TrainSettings(tmp_path / "a", eval_freq=256)) == 256  # as asked, beside it
+
+
 def test_an_early_stopped_run_is_deterministic(tmp_path, scripted):
     a = _train(_config(tmp_path), tmp_path / "a")
     scripted.clear()
