@@ -28,6 +28,7 @@ from pivot_gym.agents.algos import ALGOS, algo_class
 from pivot_gym.agents.config import ConfigError, load_train_config
 from pivot_gym.agents.init_from import start_from
 from pivot_gym.agents.policy_files import INFO_FILE, MODEL_FILE, NORM_FILE, REPLAY_BUFFER_FILE
+from pivot_gym.agents.recipes import DEFAULT_RECIPE, RECIPES, Recipe, recipe_config
 from pivot_gym.agents.run_folder import RunFolderError, newest_save
 from pivot_gym.agents.run_start import SEEDS, RunPlan, command_line, opened_run
 from pivot_gym.agents.saving import save_artifacts
@@ -245,6 +246,14 @@ def _parser() -> argparse.ArgumentParser:
         "--num-seeds", type=_positive_int, default=None, metavar="K", help="--backend jax: seeds --seed ... --seed+K-1"
     )
     parser.add_argument(
+        "--recipe",
+        choices=sorted(RECIPES),
+        default=None,
+        help="a named env and config: "
+        + "; ".join(_recipe_help(r) for r in RECIPES.values())
+        + f" (default {DEFAULT_RECIPE}; not with --env or --config)",
+    )
+    parser.add_argument(
         "--config", type=Path, default=None, help="rl-zoo3-format YAML (default: the packaged configs/<algo>.yml)"
     )
     parser.add_argument("--env", default="PivotEnv-v0", help="env id (the YAML section to read)")
@@ -344,16 +353,37 @@ def _given(argv: list[str] | None) -> set[str]:
     return {k for k, v in vars(probe.parse_args(argv)).items() if v is not _UNSET}
 
 
+def _recipe_help(r: Recipe) -> str:
+    return f"{r.name}: {r.env_id}, configs/{'|'.join(r.configs.values())} ({r.summary})"
+
+
+def _apply_recipe(parser: argparse.ArgumentParser, args: argparse.Namespace, given: set[str]) -> None:
+    """Set ``--env``, ``--config`` and the default ``--out`` from ``--recipe`` (exits 2 where it cannot)."""
+    clash = [flag for dest, flag in (("env", "--env"), ("config", "--config")) if dest in given]
+    if clash:
+        parser.error(f"--recipe {args.recipe} names the env and the config: not with {' or '.join(clash)}")
+    try:
+        args.env, args.config = recipe_config(args.recipe, args.algo)
+    except ValueError as exc:
+        parser.error(str(exc))
+    if args.out is None:
+        args.out = Path("runs") / f"{args.algo}{RECIPES[args.recipe].run_prefix}_seed{args.seed}"
+
+
 def main(argv: list[str] | None = None) -> int:
     sleep_idle_openmp_threads()  # effective in a fresh process, before torch or numba's parallel layer loads
     parser = _parser()
     args = parser.parse_args(argv)
+    if args.backend == "jax" and args.recipe not in (None, DEFAULT_RECIPE):
+        parser.error(f"--recipe {args.recipe}: --backend jax trains the {DEFAULT_RECIPE} recipe only (ppo_jax.yml)")
     if args.backend == "jax":
         from pivot_gym.agents.jax_cli import main_jax
 
         return main_jax(parser, args, _given(argv))
     if args.seeds is not None or args.num_seeds is not None:
         parser.error("--seeds and --num-seeds train several seeds in one call: only with --backend jax")
+    if args.recipe is not None:
+        _apply_recipe(parser, args, _given(argv))
     settings = _settings(args)
     try:
         cfg = load_train_config(args.algo, args.config, args.env)

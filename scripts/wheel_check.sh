@@ -40,6 +40,8 @@ step "pivot-gym reproduce"
 "$bin/pivot-gym" reproduce --out repro | tail -n 1
 step "pivot-gym train --algo ppo --timesteps 2048"
 "$bin/pivot-gym" train --algo ppo --timesteps 2048 --eval-freq 1024 --eval-episodes 2 --out run --no-progress
+step "pivot-gym train --algo ppo --recipe robust --timesteps 1024 (the packaged robust config)"
+"$bin/pivot-gym" train --algo ppo --recipe robust --timesteps 1024 --eval-freq 0 --out run_robust --no-progress
 step "pivot-gym sweep --config small (the packaged sweep file)"
 "$bin/pivot-gym" sweep --config small --out sweep | tail -n 1
 step "wheel check passed"
