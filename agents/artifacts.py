@@ -74,6 +74,12 @@ def _load_safe(run_dir: Path, prefix: str, device: str) -> TrainedAgent:
             f"{manifest_path}: frame_stack_raw must be true or false, with a frame_stack; got "
             f"{frame_stack_raw!r} (frame_stack {frame_stack!r})"
         )
+    action_history = manifest.get("action_history", False)
+    if not isinstance(action_history, bool) or (action_history and frame_stack is None):
+        raise PolicyFileError(
+            f"{manifest_path}: action_history must be true or false, with a frame_stack; got {action_history!r} "
+            f"(frame_stack {frame_stack!r})"
+        )
     residual = _residual(manifest.get("residual"), manifest_path)
     policy = _policy(run_dir, prefix, manifest, device)
     # the statistics' shape: one frame's, or the whole stack's where the frames were normalized together
@@ -86,7 +92,17 @@ def _load_safe(run_dir: Path, prefix: str, device: str) -> TrainedAgent:
     info = read_json(info_path) if os.path.lexists(info_path) else {}
     try:
         return TrainedAgent(
-            policy, mean, var, clip, eps, manifest["algo"], info, frame_stack, residual, frame_stack_raw=frame_stack_raw
+            policy,
+            mean,
+            var,
+            clip,
+            eps,
+            manifest["algo"],
+            info,
+            frame_stack,
+            residual,
+            frame_stack_raw=frame_stack_raw,
+            action_history=action_history,
         )
     except ValueError as exc:
         raise PolicyFileError(f"{manifest_path}: {exc}") from None

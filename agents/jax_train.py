@@ -19,11 +19,10 @@ SIGTERM end the run after the current chunk of updates with its policy saved (ex
 
 from __future__ import annotations
 
-import contextlib
 import platform
 import sys
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -32,8 +31,7 @@ import numpy as np
 
 from pivot_gym.agents.jax_config import JaxConfig
 from pivot_gym.agents.policy_files import INFO_FILE
-from pivot_gym.agents.run_folder import RunFolderError, check_run_folder, make_run_folder, prepare_run_folder
-from pivot_gym.agents.run_lock import RunLockedError, run_lock
+from pivot_gym.agents.run_folder import opened_folders
 from pivot_gym.agents.run_start import command_line
 from pivot_gym.agents.stopping import TrainingStopped, signals_deferred, stop_on_sigterm
 from pivot_gym.io import write_json
@@ -62,23 +60,6 @@ class JaxRunSettings:
 def run_folders(out: Path, seeds: Sequence[int]) -> list[Path]:
     """Each seed's run folder: ``out`` for one seed, ``out/seed<k>`` for several."""
     return [Path(out)] if len(seeds) == 1 else [Path(out) / f"seed{s}" for s in seeds]
-
-
-@contextlib.contextmanager
-def _opened(folders: list[Path], overwrite: bool) -> Iterator[None]:
-    """All run folders checked (before any is written), created, locked and cleared for ``overwrite``."""
-    for folder in folders:
-        check_run_folder(folder, resume=False, overwrite=overwrite)
-    command = command_line() or " ".join([Path(sys.executable).name, *sys.argv])
-    with contextlib.ExitStack() as stack:
-        for folder in folders:
-            make_run_folder(folder)
-            try:
-                stack.enter_context(run_lock(folder, command))
-            except RunLockedError as exc:
-                raise RunFolderError(str(exc)) from None
-            prepare_run_folder(folder, resume=False, overwrite=overwrite)
-        yield
 
 
 def _evaluate(agent: Any, cfg: JaxConfig, episodes: int) -> float:
@@ -211,7 +192,8 @@ def train_jax(cfg: JaxConfig, settings: JaxRunSettings) -> list[dict[str, Any]]:
     train_info (also written as JSON). Raises RunFolderError before anything is written where a folder cannot be
     used."""
     folders = run_folders(settings.out, settings.seeds)
-    with _opened(folders, settings.overwrite):
+    command = command_line() or " ".join([Path(sys.executable).name, *sys.argv])
+    with opened_folders(folders, settings.overwrite, command):
         infos = [_info(cfg, settings, seed) for seed in settings.seeds]
         kept, status = _train_loop(cfg, settings, infos)
         with signals_deferred():

@@ -201,8 +201,9 @@ def check_weights(state: Any, path: Path, at_least: int, manifest_path: Path, ne
 
 def check_env_fit(manifest: Mapping[str, Any], observation: Any, action: Any, path: Path) -> None:
     """The policy's spaces fit its env (the manifest's env_id made with its env_kwargs): the observation is the
-    env's, with the residual's controller action appended and frame_stack of them side by side; the action is the
-    env's shape. A manifest without an env_id is not checked; an env whose extra is missing neither."""
+    env's, with the residual's controller action (or the previous action) appended and frame_stack of them side
+    by side; the action is the env's shape. A manifest without an env_id is not checked; an env whose extra is
+    missing neither."""
     import gymnasium as gym
 
     env_id = manifest.get("env_id")
@@ -221,7 +222,8 @@ def check_env_fit(manifest: Mapping[str, Any], observation: Any, action: Any, pa
         raise PolicyFileError(f"{path}: env_kwargs {_short(env_kwargs)}: {type(exc).__name__}: {exc}") from None
     env_obs, env_act = tuple(env.observation_space.shape or ()), tuple(env.action_space.shape or ())
     env.close()
-    size = int(np.prod(env_obs)) + (int(np.prod(env_act)) if manifest.get("residual") else 0)
+    appended = manifest.get("residual") or manifest.get("action_history")  # an action beside each observation
+    size = int(np.prod(env_obs)) + (int(np.prod(env_act)) if appended else 0)
     expected = (size * int(manifest.get("frame_stack") or 1),)
     if tuple(observation.shape) != expected:
         raise PolicyFileError(

@@ -50,7 +50,7 @@ FORMAT = "pivot-gym-policy/1"
 # Config keys that change what the policy observes, recorded in the manifest. TrainedAgent stacks frames itself
 # (as VecFrameStack over VecNormalize, or under it: frame_stack_raw); a policy trained with an env_wrapper is
 # refused (its wrapper is code).
-OBSERVATION_WRAPPERS = ("env_wrapper", "frame_stack", "frame_stack_raw", "residual")
+OBSERVATION_WRAPPERS = ("env_wrapper", "frame_stack", "frame_stack_raw", "residual", "action_history")
 
 
 class PolicyFileError(ValueError):

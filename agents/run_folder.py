@@ -15,10 +15,12 @@ save, :func:`keep_as_checkpoint` keeps that save as a checkpoint, so that a kill
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
 import sys
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -39,7 +41,7 @@ from pivot_gym.agents.run_contents import (
     remove_orphans,
     remove_run_files,
 )
-from pivot_gym.agents.run_lock import LOCK_FILE, RunLockedError, check_unlocked
+from pivot_gym.agents.run_lock import LOCK_FILE, RunLockedError, check_unlocked, run_lock
 from pivot_gym.agents.stopping import STOP_CALLBACK
 from pivot_gym.io import atomic_write, write_json
 
@@ -55,6 +57,7 @@ __all__ = [
     "latest_save",
     "make_run_folder",
     "newest_save",
+    "opened_folders",
     "prepare_run_folder",
     "remove_orphans",
     "resume_point",
@@ -315,3 +318,21 @@ def config_record(cfg: Any, seed: int) -> dict[str, Any]:
         },
         **({"residual": cfg.residual.to_json()} if getattr(cfg, "residual", None) is not None else {}),
     }
+
+
+@contextlib.contextmanager
+def opened_folders(folders: Sequence[Path], overwrite: bool, command: str) -> Iterator[None]:
+    """New runs' folders (no resume): every one checked before any is written, then created, locked for
+    ``command`` while the caller trains, and cleared for ``overwrite``. Raises RunFolderError before anything is
+    written where a folder cannot be used."""
+    for folder in folders:
+        check_run_folder(folder, resume=False, overwrite=overwrite)
+    with contextlib.ExitStack() as stack:
+        for folder in folders:
+            make_run_folder(folder)
+            try:
+                stack.enter_context(run_lock(folder, command))
+            except RunLockedError as exc:
+                raise RunFolderError(str(exc)) from None
+            prepare_run_folder(folder, resume=False, overwrite=overwrite)
+        yield

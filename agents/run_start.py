@@ -135,9 +135,9 @@ def opened_run(cfg: TrainConfig, settings: TrainSettings) -> Iterator[RunPlan]:
             _remove_if_unused(out, created)  # while the lock is held: no other run is in the folder
 
 
-def command_line() -> str | None:
-    """The command line of ``pivot-gym train`` (None when train runs from Python)."""
-    return " ".join(["pivot-gym", "train", *sys.argv[2:]]) if sys.argv[1:2] == ["train"] else None
+def command_line(command: str = "train") -> str | None:
+    """The command line of ``pivot-gym <command>`` (None when it runs from Python)."""
+    return " ".join(["pivot-gym", command, *sys.argv[2:]]) if sys.argv[1:2] == [command] else None
 
 
 def _remove_if_unused(out: Path, created: bool) -> None:

@@ -22,7 +22,9 @@ class TrainedAgent:
     ``predict``'s state, reset where ``episode_start`` is true (or when no state is given). ``residual`` (a
     :class:`pivot_gym.agents.residual.ResidualSpec`): the policy corrects that controller's action and sees it
     appended to each observation; the state is then the controller's memory, or (memory, stack) with a
-    frame stack too.
+    frame stack too. ``action_history`` (with a frame stack, without a residual): each frame is the observation
+    with the previous action the agent applied appended (0 before an episode's first), normalized together; the
+    state is then (stack, previous actions).
     """
 
     def __init__(
@@ -37,9 +39,13 @@ class TrainedAgent:
         frame_stack: int | None = None,
         residual: Any = None,
         frame_stack_raw: bool = False,
+        *,
+        action_history: bool = False,
     ) -> None:
         if frame_stack_raw and frame_stack is None:
             raise ValueError("frame_stack_raw needs a frame_stack")
+        if action_history and (frame_stack is None or residual is not None or frame_stack_raw):
+            raise ValueError("action_history needs a frame_stack of normalized frames and no residual")
         self.model = model
         self.obs_mean = obs_mean
         self.obs_var = obs_var
@@ -50,6 +56,7 @@ class TrainedAgent:
         self.frame_stack = frame_stack
         self.frame_stack_raw = frame_stack_raw
         self.residual = residual
+        self.action_history = action_history
         self._base = residual.base_agent() if residual is not None else None
 
     def normalize_obs(self, obs: np.ndarray) -> np.ndarray:
@@ -65,6 +72,8 @@ class TrainedAgent:
         observation; with ``residual`` the observation with the controller's action appended; with
         ``frame_stack`` the stack of the last k of them (see the class doc for the state)."""
         base = None
+        if self.action_history:
+            return self._history_input(observation, state, episode_start)
         memory, stack = self._split_state(state)
         frame = np.asarray(observation)
         if self._base is not None:
@@ -78,6 +87,27 @@ class TrainedAgent:
         inputs = self.normalize_obs(stack) if self.frame_stack_raw else stack
         inputs = inputs if frame.ndim == 2 else inputs[0]
         return inputs, ((memory, stack) if self.residual is not None else stack), base
+
+    def _history_input(self, observation: np.ndarray, state: Any, episode_start: Any) -> tuple[np.ndarray, Any, None]:
+        """``policy_input`` with ``action_history``: each frame the observation and the previous action."""
+        obs = np.asarray(observation, np.float32)
+        rows = obs.reshape(-1, obs.shape[-1])
+        stack, previous = state if isinstance(state, tuple) else (None, None)
+        if not isinstance(previous, np.ndarray) or previous.shape[0] != rows.shape[0]:
+            previous = np.zeros((rows.shape[0], 1), np.float32)
+        elif episode_start is not None:
+            previous = np.where(np.asarray(episode_start, bool).reshape(-1, 1), np.float32(0.0), previous)
+        frame = self.normalize_obs(np.concatenate([rows, previous.reshape(rows.shape[0], -1)], axis=1))
+        stack = self._push(stack, frame, episode_start)
+        return (stack if obs.ndim == 2 else stack[0]), (stack, previous), None
+
+    def remember(self, applied: np.ndarray, state: Any) -> Any:
+        """The state after ``applied`` (the actions just returned): with ``action_history`` they become the next
+        frame's previous action; otherwise the state as it is."""
+        if not self.action_history:
+            return state
+        stack, previous = state
+        return stack, np.asarray(applied, np.float32).reshape(previous.shape[0], -1)
 
     def _split_state(self, state: Any) -> tuple[Any, Any]:
         """(the controller's memory, the frame stack) from ``predict``'s state, whose form the policy fixes: the
@@ -127,4 +157,5 @@ class TrainedAgent:
             )
         inputs, new_state, base = self.policy_input(observation, state, episode_start)
         actions, _ = self.model.predict(inputs, None, episode_start, deterministic=deterministic)
-        return self.finish(actions, base, observation), new_state
+        applied = self.finish(actions, base, observation)
+        return applied, self.remember(applied, new_state)

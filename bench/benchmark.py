@@ -48,6 +48,7 @@ from pivot_gym.bench.output import OutputError
 from pivot_gym.bench.roster import (
     DEFAULT_AGENTS,
     DESIGN_RATE_AGENTS,
+    HARD_AGENTS,
     PRETRAINED_DIR,
     RATE_LABEL,
     ROBUST_AGENTS,
@@ -71,6 +72,8 @@ __all__ = ["main"]
 
 # Every agent --agents takes by name (besides the names given with --policy), in table order.
 ALL_AGENTS = (*DEFAULT_AGENTS, *ROBUST_AGENTS, *DESIGN_RATE_AGENTS)
+# Named with --agents, or run by default where a hard-tier condition runs.
+HARD_TIER_AGENTS = (*HARD_AGENTS, *REFERENCE_AGENT_NAMES)
 # A --policy name is a table cell and a value in the result files: letters, digits and . _ @ + - only.
 POLICY_NAME = re.compile(r"[A-Za-z0-9._@+-]{1,64}")
 
@@ -91,7 +94,8 @@ def _description() -> str:
         + f" (every {RATE_LABEL} s plant step, on",
         f"{', '.join(DESIGN_RATE_CONDITIONS)} by default: --design-rate-conditions); on a run with hard-tier",
         f"conditions also the privileged reference ({', '.join(REFERENCE_AGENT_NAMES)}: the true parameters, exact "
-        "readings, an ideal gripper). Every agent runs on every suite.",
+        f"readings, an ideal gripper) and the hard-tier learned agents ({', '.join(HARD_AGENTS)}: distilled from",
+        "the privileged teacher, when shipped). Every agent runs on every suite.",
         "",
         f"Suites (--suite NAME...; default {DEFAULT_SUITE}; 'all' = every suite), each with its conditions by tier.",
         "--conditions NAME... picks among the chosen suites' conditions: 'default' = every one but those",
@@ -227,7 +231,8 @@ def _agents(
     them from (the shipped ones, then ``given``). Every name must be known before anything runs or is
     written; a learned agent without a policy is skipped with a note."""
     policies = shipped_policies()
-    known = [*ALL_AGENTS, *PUBLISHED_AGENT_NAMES, *REFERENCE_AGENT_NAMES, *(n for n in given if n not in ALL_AGENTS)]
+    named = (*ALL_AGENTS, *HARD_AGENTS)
+    known = [*named, *PUBLISHED_AGENT_NAMES, *REFERENCE_AGENT_NAMES, *(n for n in given if n not in named)]
     unknown = [a for a in names if a not in known]
     if unknown:
         parser.error(
@@ -247,7 +252,7 @@ def _default_agents(conditions: list[str]) -> list[str]:
     """Every agent of the roster, and the privileged reference where a hard-tier condition runs (it says how
     much of such a condition is reachable)."""
     hard = any(SUITE[c].tier == "hard" for c in conditions)
-    return [*ALL_AGENTS, *(REFERENCE_AGENT_NAMES if hard else ())]
+    return [*ALL_AGENTS, *(HARD_TIER_AGENTS if hard else ())]
 
 
 def _intervals_available() -> bool:

@@ -32,6 +32,7 @@ __all__ = [
     "DESIGN_RATE",
     "DESIGN_RATE_AGENTS",
     "EPISODE_TIME",
+    "HARD_AGENTS",
     "PRETRAINED_DIR",
     "RATE_LABEL",
     "ROBUST_AGENTS",
@@ -55,6 +56,10 @@ DEFAULT_AGENTS = (*ALGOS, *AGENT_NAMES)
 BASELINE_NAMES = (*AGENT_NAMES, *PUBLISHED_AGENT_NAMES, *REFERENCE_AGENT_NAMES)
 # Learned agents trained on PivotEnvRealistic-v0 (several training seeds each), when shipped.
 ROBUST_AGENTS = tuple(f"robust-{a}" for a in ALGOS)
+# Learned agents for the hard tier (several training seeds each), when shipped: ``student``, distilled on
+# PivotEnvHard-v0 from the privileged teacher (pivot-gym distill). They run by default where a hard-tier
+# condition runs, and elsewhere when named.
+HARD_AGENTS = ("student",)
 
 # The thesis's controllers at its solver step (every plant step of 1e-4 s), over the same 6 s.
 DESIGN_RATE = 1e-4
@@ -157,7 +162,8 @@ class FastPolicy:
             actions = policy.unscale_action(actions)
         else:
             actions = np.clip(actions, policy.action_space.low, policy.action_space.high)
-        return self.agent.finish(actions, base, observation), state
+        applied = self.agent.finish(actions, base, observation)
+        return applied, self.agent.remember(applied, state)
 
 
 def _trained_factory(name: str, run_dir: Path, trust: bool) -> AgentFactory:
@@ -213,9 +219,9 @@ def agent_specs(names: Sequence[str], policies: Mapping[str, Path], trust: bool)
 
 def shipped_policies() -> dict[str, Path]:
     """The learned agents shipped in agents/pretrained/ (those present): ``ppo``, ``sac`` (one seed)
-    and ``robust-ppo``, ``robust-sac`` (seed folders)."""
+    and ``robust-ppo``, ``robust-sac``, ``student`` (seed folders)."""
     out = {}
-    for name in (*ALGOS, *ROBUST_AGENTS):
+    for name in (*ALGOS, *ROBUST_AGENTS, *HARD_AGENTS):
         folder = PRETRAINED_DIR / name
         if folder.is_dir() and holds_policy(seed_folders(folder)[0]):  # a run folder, or seed folders
             out[name] = folder

@@ -34,6 +34,9 @@ COMMANDS: dict[str, Command] = {
         "pivot_gym.experiments.reproduce", ("baselines", "plots"), "reproduce the thesis's figures and numbers"
     ),
     "train": Command("pivot_gym.agents.train", ("rl",), "train PPO or SAC on PivotEnv-v0"),
+    "distill": Command(
+        "pivot_gym.agents.distill_cli", ("rl",), "distill the privileged teacher into a history policy (DAgger)"
+    ),
     "sweep": Command(
         "pivot_gym.sweeps.sweep", ("rl",), "run a training/evaluation grid (local processes, or Ray with --address)"
     ),

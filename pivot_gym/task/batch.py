@@ -253,6 +253,12 @@ class TaskBatch:
             self.obs,
         )
 
+    @property
+    def gripper_force(self) -> np.ndarray:
+        """The gripper's force at the end of the last plant substep, N (its lag state; ``force`` is the mean over
+        the control period). With an ideal actuator, the applied force."""
+        return self._f_state if self._actuator_on else self.force
+
     def episode_info(self, idx: np.ndarray) -> dict[str, object]:
         """Per-episode information for a controller (arrays of len(idx)); see docs/env.md."""
         cfg = self.config

@@ -1,0 +1,178 @@
+"""``pivot-gym distill`` and its parts: the teacher's gripper inversion against the actuator model, the teacher's
+true observation against an env without sensors, the action-history input of a loaded policy against the one
+the student trained on, a run's files, its determinism, and bad settings refused with exit 2."""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from pivot_gym.agents.artifacts import load_trained
+from pivot_gym.agents.distill import DistillSettings, Student
+from pivot_gym.agents.distill_cli import load_distill_config, main
+from pivot_gym.agents.policy_files import sha256
+from pivot_gym.agents.teacher import PrivilegedTeacher, invert_gripper, true_observation
+from pivot_gym.baselines.privileged import reference_env_kwargs
+from pivot_gym.bench.roster import FastPolicy
+from pivot_gym.envs.vector import PivotVectorEnv
+from pivot_gym.sim2real.presets import HARD_KWARGS
+
+TINY = """PivotEnvHard-v0:
+  n_envs: 4
+  iterations: 2
+  frame_stack: 3
+  net_arch: [8, 8]
+  grad_steps: 5
+  batch_size: 32
+  eval_episodes: 3
+  env_kwargs: {max_episode_steps: 30}
+"""
+
+
+def _config(tmp_path: Path, text: str = TINY) -> Path:
+    path = tmp_path / "distill.yml"
+    path.write_text(text)
+    return path
+
+
+def test_the_inverted_command_lands_the_lagged_force_on_the_desired_one():
+    """A gripper with lag, gain and offset only: holding the inverted command over one control period applies
+    exactly the desired force at its end (the actuator kernel, not the inversion's own formula)."""
+    actuator = {"tau": 0.03, "gain": 1.08, "offset": -0.4}
+    env = PivotVectorEnv(num_envs=3, actuator=actuator, normalized_action=False)
+    env.reset(seed=[1, 2, 3])
+    batch = env.task_batch
+    limit, substeps = env.config.force_limit, env.config.substeps
+    for desired in (np.array([45.0, 42.0, 48.0]), np.array([44.0, 44.0, 46.0]), np.array([40.0, 45.0, 47.0])):
+        command = invert_gripper(desired, batch.gripper_force.copy(), batch.act, substeps, limit)
+        assert np.all((command > 0.0) & (command < limit))  # reachable in one period: no clipping
+        env.step(command[:, None])
+        np.testing.assert_allclose(batch.gripper_force, desired, rtol=1e-12, atol=1e-9)
+        assert np.all(np.abs(batch.force - desired) > 0.1)  # the period's mean force is not the end's
+    # commanding the desired force itself ends the period away from it (the lag, the gain and the offset)
+    desired = np.array([36.0, 41.0, 43.0])
+    env.step(desired[:, None])
+    assert np.all(np.abs(batch.gripper_force - desired) > 0.5)
+    # a force the lag cannot reach in one period is asked for with the whole range
+    assert np.all(invert_gripper(np.zeros(3), batch.gripper_force, batch.act, substeps, limit) == 0.0)
+
+
+def test_the_true_observation_is_what_exact_sensors_read():
+    """On the hard env (noisy, late camera; no slip sensor) the teacher's observation equals the observation of
+    the same episodes in the env without the sensor models, step after step under the same actions."""
+    n, seeds = 4, [11, 12, 13, 14]
+    noisy = PivotVectorEnv(num_envs=n, **copy.deepcopy(HARD_KWARGS))
+    exact = PivotVectorEnv(
+        num_envs=n, **{**reference_env_kwargs(copy.deepcopy(HARD_KWARGS)), "actuator": HARD_KWARGS["actuator"]}
+    )
+    obs_noisy, _ = noisy.reset(seed=seeds)
+    obs_exact, _ = exact.reset(seed=seeds)
+    rng = np.random.default_rng(0)
+    for _ in range(25):
+        np.testing.assert_allclose(true_observation(noisy, obs_noisy), obs_exact, rtol=1e-6, atol=1e-6)  # float32
+        assert not np.allclose(obs_noisy[:, 0], obs_exact[:, 0])  # the camera's reading is not the angle
+        action = rng.uniform(-0.2, 0.6, (n, 1))
+        obs_noisy, *_ = noisy.step(action)
+        obs_exact, *_ = exact.step(action)
+
+
+def test_the_teacher_passes_hard_episodes_through_the_hard_gripper():
+    env = PivotVectorEnv(num_envs=8, **copy.deepcopy(HARD_KWARGS))
+    obs, info = env.reset(seed=list(range(300, 308)))
+    teacher = PrivilegedTeacher(env, info)
+    start, ended, success = np.ones(8, bool), np.zeros(8, bool), np.zeros(8, bool)
+    while not ended.all():
+        obs, _, term, trunc, step_info = env.step(teacher.actions(obs, start)[:, None])
+        start[:] = False
+        done = (term | trunc) & ~ended
+        success[done] = step_info["is_success"][done]
+        ended |= term | trunc
+    assert success.all()
+
+
+def test_a_loaded_policy_sees_the_input_it_was_trained_on(tmp_path):
+    """The benchmark's loader builds each step's input from the observation and the previous action exactly as
+    the distillation's rollouts do: the same actions on the same episode, step by step."""
+    out = tmp_path / "run"
+    assert main(["--config", str(_config(tmp_path)), "--out", str(out), "--seed", "4", "--no-progress"]) == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["frame_stack"] == 3 and manifest["action_history"] is True and manifest["algo"] == "ppo"
+    agent = load_trained(out)
+    s = load_distill_config(_config(tmp_path))
+    student = Student(s, 10, PivotVectorEnv(num_envs=1, **copy.deepcopy(HARD_KWARGS)).single_action_space, 0)
+    student.model.policy.load_state_dict(
+        agent.model.state_dict() if hasattr(agent.model, "state_dict") else agent.model.policy.state_dict()
+    )
+    student.mean, student.var = agent.obs_mean, agent.obs_var
+    env = PivotVectorEnv(num_envs=2, max_episode_steps=30, **copy.deepcopy(HARD_KWARGS))
+    obs, _ = env.reset(seed=[5, 6])
+    stack = np.zeros((2, 3, 11), np.float32)
+    previous, state, start = np.zeros(2), None, np.ones(2, bool)
+    low, high = env.single_action_space.low, env.single_action_space.high
+    fast, fast_state = FastPolicy(agent), None  # the benchmark's path: the same actions
+    for _ in range(12):
+        stack = np.roll(stack, -1, axis=1)
+        stack[:, -1] = student.normalize(np.concatenate([obs, previous[:, None]], axis=1))
+        expected = student.act(stack.reshape(2, -1), low, high)
+        action, state = agent.predict(obs, state, start, deterministic=True)
+        fast_action, fast_state = fast.predict(obs, fast_state, start, deterministic=True)
+        np.testing.assert_allclose(action, expected, rtol=0, atol=1e-6)
+        np.testing.assert_array_equal(fast_action, action)
+        start[:] = False
+        previous = np.asarray(action, np.float64)[:, 0]
+        obs, *_ = env.step(action)
+
+
+def test_a_run_is_deterministic_and_says_what_it_did(tmp_path):
+    cfg = _config(tmp_path)
+    for name in ("a", "b"):
+        assert main(["--config", str(cfg), "--out", str(tmp_path / name), "--seed", "2", "--no-progress"]) == 0
+    assert sha256(tmp_path / "a" / "policy.pt") == sha256(tmp_path / "b" / "policy.pt")
+    info = json.loads((tmp_path / "a" / "train_info.json").read_text())
+    assert info["method"] == "dagger" and info["seed"] == 2 and len(info["iterations"]) == 2
+    assert [row["teacher_share"] for row in info["iterations"]] == [1.0, 0.5]
+    assert info["kept_iteration"] in (0, 1) and info["settings"]["frame_stack"] == 3
+    assert info["iterations"][1]["samples"] > info["iterations"][0]["samples"] > 0
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "message"),
+    [
+        ("n_envs", "0", "n_envs must be a whole number in [1, 100000], got 0"),
+        ("beta_decay", "1.5", "beta_decay must be a number in [0, 1], got 1.5"),
+        ("net_arch", "[8, 0]", "net_arch must be a list of layer widths in [1, 4096], got [8, 0]"),
+        ("teacher", "oracle", "unknown key(s) ['teacher']"),
+    ],
+)
+def test_a_bad_setting_exits_2_naming_it_before_anything_is_written(tmp_path, capsys, key, value, message):
+    lines = [line for line in TINY.splitlines() if not line.startswith(f"  {key}:")]
+    cfg = _config(tmp_path, "\n".join([*lines, f"  {key}: {value}", ""]))
+    out = tmp_path / "run"
+    with pytest.raises(SystemExit) as exc:
+        main(["--config", str(cfg), "--out", str(out)])
+    assert exc.value.code == 2 and message in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_a_folder_holding_a_users_files_is_refused_and_left_alone(tmp_path, capsys):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(SystemExit) as exc:
+        main(["--config", str(_config(tmp_path)), "--out", str(out), "--overwrite"])
+    assert exc.value.code == 2 and (out / "notes.txt").read_text() == "mine"
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+
+
+def test_only_a_pivot_env_can_be_distilled(tmp_path):
+    from pivot_gym.agents.config_schema import ConfigError
+
+    with pytest.raises(ConfigError, match="'PivotMujoco-v0' is not a PivotEnv id"):
+        load_distill_config(_config(tmp_path, TINY.replace("PivotEnvHard-v0", "PivotMujoco-v0")), "PivotMujoco-v0")
+    assert DistillSettings().env_id == "PivotEnvHard-v0"
