@@ -49,6 +49,9 @@ class DistillSettings:
     learning_rate: float = 1e-3
     beta_decay: float = 0.5
     eval_episodes: int = 256
+    # Envs to train in side by side: each entry's keys replace those of the env's keyword arguments (one level,
+    # as gym.make merges them), with an equal share of n_envs and of eval_episodes each; () for the env alone.
+    env_mix: tuple[Mapping[str, Any], ...] = ()
 
 
 class Student:
@@ -96,15 +99,36 @@ class Student:
         return np.clip(out, low, high)
 
 
-def _env(s: DistillSettings, n: int) -> Any:
+def _envs(s: DistillSettings, n: int) -> list[Any]:
+    """The vector envs of the mix (or the env alone), ``n`` envs shared equally among them."""
+    import copy
+
     import gymnasium as gym
 
     from pivot_gym.envs.vector import PivotVectorEnv
 
     spec = gym.spec(s.env_id)
-    kwargs = {**spec.kwargs, **s.env_kwargs}
-    steps = kwargs.pop("max_episode_steps", spec.max_episode_steps)  # env_kwargs may shorten the episodes
-    return PivotVectorEnv(num_envs=n, max_episode_steps=steps, **kwargs)
+    mix = s.env_mix or ({},)
+    out = []
+    for part in mix:
+        kwargs = copy.deepcopy({**spec.kwargs, **s.env_kwargs, **part})
+        steps = kwargs.pop("max_episode_steps", spec.max_episode_steps)  # env_kwargs may shorten the episodes
+        out.append(PivotVectorEnv(num_envs=n // len(mix), max_episode_steps=steps, **kwargs))
+    return out
+
+
+def _play(
+    envs: list[Any], seeds: Sequence[int], student: Student | None, beta: float, rng: np.random.Generator
+) -> tuple[float, list[np.ndarray], list[np.ndarray]]:
+    """:func:`_rollout` in each env of the mix on its share of ``seeds``; success over all their episodes."""
+    rates, inputs, labels, start = [], [], [], 0
+    for env in envs:
+        rate, x, y = _rollout(env, seeds[start : start + env.num_envs], student, beta, rng)
+        start += env.num_envs
+        rates.append(rate * env.num_envs)
+        inputs.extend(x)
+        labels.extend(y)
+    return float(sum(rates) / start), inputs, labels
 
 
 def _rollout(
@@ -174,10 +198,10 @@ def distill(
     seq = np.random.SeedSequence(seed)
     rng = np.random.default_rng(seq.spawn(1)[0])
     episode_seeds = np.random.default_rng(seq.spawn(2)[1]).integers(0, 2**31 - 1, (s.iterations + 1, s.n_envs))
-    env, eval_env = _env(s, s.n_envs), _env(s, s.eval_episodes)
-    student = Student(s, env.single_observation_space.shape[0], env.single_action_space, seed)
+    envs, eval_envs = _envs(s, s.n_envs), _envs(s, s.eval_episodes)
+    student = Student(s, envs[0].single_observation_space.shape[0], envs[0].single_action_space, seed)
     gen = torch.Generator().manual_seed(seed)
-    _, frames, _ = _rollout(env, episode_seeds[0], None, 1.0, rng)  # the teacher alone: the frame statistics
+    _, frames, _ = _play(envs, episode_seeds[0], None, 1.0, rng)  # the teacher alone: the frame statistics
     raw = np.concatenate(frames)
     student.mean, student.var = raw.mean(axis=0), raw.var(axis=0)
     policy = student.model.policy
@@ -191,12 +215,12 @@ def distill(
     eval_seeds = [EVAL_SEED + j for j in range(s.eval_episodes)]
     for it in range(s.iterations):
         beta = s.beta_decay**it
-        mixed, inputs, labels = _rollout(env, episode_seeds[it + 1], student, beta, rng)
+        mixed, inputs, labels = _play(envs, episode_seeds[it + 1], student, beta, rng)
         xs.extend(inputs)
         ys.extend(labels)
         x, y = np.concatenate(xs), np.concatenate(ys)
         loss = _fit(student, x, y, s, optimizer, gen)
-        evaluation, _, _ = _rollout(eval_env, eval_seeds, student, 0.0, rng)
+        evaluation, _, _ = _play(eval_envs, eval_seeds, student, 0.0, rng)
         row = {"iteration": it, "teacher_share": beta, "mixed_success": mixed, "samples": len(x), "loss": loss,
                "evaluation": evaluation, "wall_s": round(time.perf_counter() - start_time, 1)}  # fmt: skip
         record["iterations"].append(row)
@@ -208,8 +232,8 @@ def distill(
     student.model.policy.load_state_dict(best[2])
     student.model.num_timesteps = int(record["env_steps"])
     record.update(kept_iteration=best[1], evaluation=best[0], wall_time_s=round(time.perf_counter() - start_time, 2))
-    env.close()
-    eval_env.close()
+    for env in (*envs, *eval_envs):
+        env.close()
     return student, record
 
 
@@ -218,4 +242,5 @@ def settings_json(s: DistillSettings) -> dict[str, Any]:
     out = dataclasses.asdict(s)
     out["env_kwargs"] = dict(s.env_kwargs)
     out["net_arch"] = list(s.net_arch)
+    out["env_mix"] = [dict(part) for part in s.env_mix]
     return out

@@ -45,7 +45,7 @@ _INTS = {
     "eval_episodes": (1, 100_000),
 }
 _FLOATS = {"learning_rate": (0.0, 1.0), "beta_decay": (0.0, 1.0)}
-KEYS = frozenset(_INTS) | frozenset(_FLOATS) | {"net_arch", "env_kwargs"}
+KEYS = frozenset(_INTS) | frozenset(_FLOATS) | {"net_arch", "env_kwargs", "env_mix"}
 
 
 def _number(where: str, value: Any, low: float, high: float, whole: bool) -> Any:
@@ -99,7 +99,32 @@ def load_distill_config(path: str | Path | None = None, env_id: str = "PivotEnvH
     if not isinstance(env_kwargs, dict):
         raise ConfigError(f"{where}.env_kwargs must be a mapping, got {brief(env_kwargs)}")
     kwargs["env_kwargs"] = dict(env_kwargs)
+    mix = section.get("env_mix") or []
+    if not isinstance(mix, list) or not all(isinstance(part, dict) for part in mix):
+        raise ConfigError(f"{where}.env_mix must be a list of mappings (keyword arguments), got {brief(mix)}")
+    for key in ("n_envs", "eval_episodes"):
+        value = kwargs.get(key, getattr(DistillSettings, key))
+        if mix and value % len(mix):
+            raise ConfigError(f"{where}.{key} = {value} must be a multiple of the {len(mix)} envs of env_mix")
+    kwargs["env_mix"] = tuple(dict(part) for part in mix)
+    _check_envs(where, spec, env_kwargs, mix)
     return DistillSettings(**kwargs)
+
+
+def _check_envs(where: str, spec: Any, env_kwargs: dict[str, Any], mix: list[dict[str, Any]]) -> None:
+    """Every env of the run is a valid PivotEnv (its own error, naming the value, as a ConfigError)."""
+    import copy
+
+    from pivot_gym.envs.pivot_env import make_config
+
+    for j, part in enumerate(mix or [{}]):
+        kwargs = copy.deepcopy({**spec.kwargs, **env_kwargs, **part})
+        kwargs.pop("max_episode_steps", None)
+        try:
+            make_config("PivotVectorEnv", kwargs)
+        except (TypeError, ValueError) as exc:
+            at = f"{where}.env_mix[{j}]" if mix else f"{where}.env_kwargs"
+            raise ConfigError(f"{at}: {exc}") from None
 
 
 def _parser() -> argparse.ArgumentParser:

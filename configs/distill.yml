@@ -3,7 +3,7 @@
 # episodes). Keys: pivot_gym.agents.distill.DistillSettings (read strictly: an unknown key exits 2).
 #   pivot-gym distill --seed 0 --out runs/student/seed0
 PivotEnvHard-v0:
-  n_envs: 256              # episodes per iteration (one per env, side by side in one vector env)
+  n_envs: 256              # episodes per iteration, one per env, 64 in each env of the mix
   iterations: 10           # the teacher's share halves every iteration (beta_decay), from 1 (the teacher alone)
   beta_decay: 0.5
   # The student's input: the last 30 control periods (300 ms: nine frames of the 30 fps camera), each the
@@ -15,3 +15,16 @@ PivotEnvHard-v0:
   batch_size: 1024
   learning_rate: 1.0e-3
   eval_episodes: 256       # the student alone, the same seeded episodes every iteration; the best one is kept
+  # Four envs side by side, each PivotEnvHard-v0 with these keys replaced: the hard tier's regimes, so that one
+  # policy meets the gripper it has (or none), 1 s and 2 s moves, the unknown and the nominal object. Trained on
+  # PivotEnvHard-v0 alone, a student drives every gripper as the slow one. The numbers restate the preset's
+  # (pivot_gym.sim2real.presets.HARD_KWARGS; tests/test_shipped_configs.py checks them).
+  env_mix:
+    - {}                   # PivotEnvHard-v0 (the hard and hard-known-object conditions)
+    - {actuator: {}}       # an ideal gripper (hard-ideal-gripper)
+    - move_time: 2.0       # PivotEnv-v0's moves: 2 s over its angle ranges (hard-slow-move)
+      randomize: {mass: [0.02425, 0.07275], l_center: [0.10387, 0.14053], inertia: [0.00144704, 0.002128],
+                  mu: [0.35, 0.6], gamma: [0.25, 0.3333333333333333], mu_tors: [0.5e-3, 1.0e-3]}
+    - move_time: 2.0       # PivotEnv-v0's task (its object, moves and gripper) through the camera (hard-camera)
+      actuator: {}
+      randomize: {mu_tors: [0.5e-3, 1.0e-3]}

@@ -148,6 +148,9 @@ def test_a_run_is_deterministic_and_says_what_it_did(tmp_path):
         ("beta_decay", "1.5", "beta_decay must be a number in [0, 1], got 1.5"),
         ("net_arch", "[8, 0]", "net_arch must be a list of layer widths in [1, 4096], got [8, 0]"),
         ("teacher", "oracle", "unknown key(s) ['teacher']"),
+        ("env_mix", "[{}, {}, {}]", "n_envs = 4 must be a multiple of the 3 envs of env_mix"),
+        ("env_mix", "[{move_time: -1.0}]", "env_mix[0]: "),
+        ("env_kwargs", "{mass: 3}", "env_kwargs: "),
     ],
 )
 def test_a_bad_setting_exits_2_naming_it_before_anything_is_written(tmp_path, capsys, key, value, message):
@@ -176,3 +179,25 @@ def test_only_a_pivot_env_can_be_distilled(tmp_path):
     with pytest.raises(ConfigError, match="'PivotMujoco-v0' is not a PivotEnv id"):
         load_distill_config(_config(tmp_path, TINY.replace("PivotEnvHard-v0", "PivotMujoco-v0")), "PivotMujoco-v0")
     assert DistillSettings().env_id == "PivotEnvHard-v0"
+
+
+def test_a_mix_of_envs_shares_the_episodes(tmp_path, monkeypatch):
+    """env_mix: each env of the mix gets its share of the episodes (here the hard gripper and an ideal one, whose
+    teacher then applies the law's force as it is)."""
+    from pivot_gym.agents import distill
+
+    seen: list[tuple[int, bool]] = []
+    rollout = distill._rollout
+
+    def spy(env, seeds, student, beta, rng):
+        seen.append((len(seeds), env.config.actuator_config.is_ideal))
+        return rollout(env, seeds, student, beta, rng)
+
+    monkeypatch.setattr(distill, "_rollout", spy)
+    text = TINY.replace("  iterations: 2\n", "  iterations: 1\n").replace("eval_episodes: 3", "eval_episodes: 2")
+    cfg = _config(tmp_path, text + "  env_mix: [{}, {actuator: {}}]\n")
+    assert main(["--config", str(cfg), "--out", str(tmp_path / "run"), "--no-progress"]) == 0
+    # the statistics pass, the iteration, its evaluation: each over both envs, their share of the episodes
+    assert seen == [(2, False), (2, True), (2, False), (2, True), (1, False), (1, True)]
+    info = json.loads((tmp_path / "run" / "train_info.json").read_text())
+    assert info["settings"]["env_mix"] == [{}, {"actuator": {}}]

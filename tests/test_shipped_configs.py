@@ -25,9 +25,33 @@ SHIPPED = {
 }
 
 
+# Distilled by `pivot-gym distill` from configs/distill.yml (pivot_gym.agents.distill_cli).
+DISTILLED = {f"student/seed{k}": "PivotEnvHard-v0" for k in range(5)}
+
+
 def test_every_shipped_policy_folder_is_checked():
     folders = {str(p.parent.relative_to(PRETRAINED_DIR)) for p in PRETRAINED_DIR.rglob("train_info.json")}
-    assert folders == set(SHIPPED)
+    assert folders == set(SHIPPED) | set(DISTILLED)
+
+
+@pytest.mark.parametrize("folder", sorted(DISTILLED))
+def test_shipped_student_was_distilled_with_the_shipped_config(folder: str):
+    from pivot_gym.agents.distill import settings_json
+    from pivot_gym.agents.distill_cli import load_distill_config
+
+    env_id = DISTILLED[folder]
+    info = json.loads((PRETRAINED_DIR / folder / "train_info.json").read_text())
+    manifest = json.loads((PRETRAINED_DIR / folder / "manifest.json").read_text())
+    now = settings_json(load_distill_config(CONFIG_DIR / "distill.yml", env_id))
+    differ = {k: (info["settings"].get(k), v) for k, v in now.items() if info["settings"].get(k) != v}
+    assert not differ, f"{folder} was distilled with other settings than configs/distill.yml (then, now): {differ}"
+    assert (info["method"], info["status"], info["seed"]) == ("dagger", "completed", int(folder[-1]))
+    assert (manifest["env_id"], manifest["frame_stack"], manifest["action_history"]) == (
+        env_id,
+        now["frame_stack"],
+        True,
+    )
+    assert manifest["num_timesteps"] == info["timesteps_done"] and manifest["env_kwargs"] == now["env_kwargs"]
 
 
 @pytest.mark.parametrize("folder", sorted(SHIPPED))
@@ -57,3 +81,19 @@ def test_train_record_belongs_to_the_policy_beside_it(folder: str):
     assert (manifest["algo"], manifest["env_id"]) == (algo, env_id) == (info["algo"], info["env_id"])
     assert manifest["num_timesteps"] == info["timesteps_done"], folder
     assert manifest["env_kwargs"] == info["run_config"]["env_kwargs"], folder
+
+
+def test_the_distillation_mix_restates_the_hard_preset():
+    """configs/distill.yml's env_mix spells out PivotEnvHard-v0's ranges; they are the preset's."""
+    import numpy as np
+
+    from pivot_gym.agents.distill_cli import load_distill_config
+    from pivot_gym.sim2real.presets import HARD_KWARGS, HARD_MU_TORS
+
+    mix = load_distill_config(CONFIG_DIR / "distill.yml").env_mix
+    assert [dict(part) for part in mix[:2]] == [{}, {"actuator": {}}]
+    preset = {k: v for k, v in HARD_KWARGS["randomize"].items() if k not in ("theta_0", "theta_goal")}
+    assert set(mix[2]["randomize"]) == set(preset) and mix[2]["move_time"] == 2.0
+    for key, (low, high) in preset.items():
+        np.testing.assert_allclose(mix[2]["randomize"][key], [low, high], rtol=1e-12, err_msg=key)
+    assert mix[3] == {"move_time": 2.0, "actuator": {}, "randomize": {"mu_tors": list(HARD_MU_TORS)}}
