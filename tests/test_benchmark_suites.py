@@ -17,7 +17,7 @@ from pivot_gym.bench.benchmark import ALL_AGENTS, _default_agents, main
 from pivot_gym.bench.conditions import OPT_IN, SUITE, SUITES, Condition
 from pivot_gym.bench.episodes import Episode
 from pivot_gym.bench.intervals import clustered_success_interval, wilson_interval
-from pivot_gym.bench.roster import AgentSpec, agent_specs
+from pivot_gym.bench.roster import HARD_AGENTS, AgentSpec, agent_specs
 from pivot_gym.bench.run import DEFAULT_EPISODES, BenchmarkSettings, episode_counts, suite_conditions
 from pivot_gym.physics.params import THESIS_TABLE_3_1
 
@@ -222,7 +222,9 @@ def test_a_condition_with_its_own_count_runs_it_unless_episodes_is_given(monkeyp
 
 
 def test_the_privileged_reference_joins_the_default_agents_where_a_hard_condition_runs(toy):
+    """And the hard tier's learned agents (the distilled student), which are not in the default rows elsewhere."""
     assert _default_agents(["nominal", "realistic"]) == list(ALL_AGENTS)
-    assert _default_agents(["toy-nominal", "toy-hard"]) == [*ALL_AGENTS, *REFERENCE_AGENT_NAMES]
+    assert _default_agents(["toy-nominal", "toy-hard"]) == [*ALL_AGENTS, *HARD_AGENTS, *REFERENCE_AGENT_NAMES]
+    assert not set(HARD_AGENTS) & set(ALL_AGENTS)
     (spec,) = agent_specs(list(REFERENCE_AGENT_NAMES), {}, False)
     assert spec.kind == "baseline"
