@@ -34,7 +34,7 @@ from pivot_gym.agents.config_schema import (
     ConfigError,
     check_algo_kwargs,
 )
-from pivot_gym.agents.config_yaml import load_yaml
+from pivot_gym.agents.config_yaml import load_section
 from pivot_gym.agents.stack import build_vec_stack
 from pivot_gym.agents.train_config import TrainConfig
 from pivot_gym.agents.zoo import import_class, parse_class_specs
@@ -92,15 +92,7 @@ def load_train_config(algo: str, path: str | Path | None = None, env_id: str = "
     """Read ``configs/<algo>.yml`` (or ``path``) strictly and check it completely (see module doc)."""
     cls = algo_class(algo)
     file = Path(path) if path is not None else CONFIG_DIR / f"{algo}.yml"
-    if not file.is_file():
-        raise ConfigError(f"no config file {file}")
-    data = load_yaml(file)
-    if not isinstance(data, dict) or env_id not in data:
-        found = list(data) if isinstance(data, dict) else data
-        raise ConfigError(f"{file}: no section for env id {env_id!r} (found {brief(found)})")
-    if not isinstance(data[env_id], dict):
-        raise ConfigError(f"{file}: section {env_id!r} must be a mapping of keys, got {brief(data[env_id])}")
-    section = dict(data[env_id])
+    section = dict(load_section(file, env_id))
     for key in ("n_timesteps", "policy"):
         if key not in section:
             raise ConfigError(f"{file}: missing required key {key!r} under {env_id!r}")

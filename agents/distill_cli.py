@@ -23,7 +23,7 @@ from types import SimpleNamespace
 from typing import Any
 
 from pivot_gym.agents.config_schema import ConfigError
-from pivot_gym.agents.config_yaml import load_yaml
+from pivot_gym.agents.config_yaml import load_section
 from pivot_gym.agents.distill import CLIP_OBS, EPSILON, DistillSettings, distill, settings_json
 from pivot_gym.agents.policy_files import INFO_FILE
 from pivot_gym.agents.run_folder import RunFolderError, opened_folders
@@ -63,19 +63,12 @@ def load_distill_config(path: str | Path | None = None, env_id: str = "PivotEnvH
     from pivot_gym.envs.registration import register_envs
 
     file = Path(path) if path is not None else DEFAULT_CONFIG
-    if not file.is_file():
-        raise ConfigError(f"no config file {file}")
-    data = load_yaml(file)
-    if not isinstance(data, dict) or env_id not in data:
-        found = list(data) if isinstance(data, dict) else data
-        raise ConfigError(f"{file}: no section for env id {env_id!r} (found {brief(found)})")
+    section = load_section(file, env_id)
     register_envs()
     spec = gym.registry.get(env_id)
     if spec is None or not str(spec.entry_point).startswith("pivot_gym.envs.pivot_env:"):
         raise ConfigError(f"{file}: {env_id!r} is not a PivotEnv id (the teacher reads PivotVectorEnv's state)")
-    section, where = data[env_id], f"{file}: {env_id}"
-    if not isinstance(section, dict):
-        raise ConfigError(f"{where} must be a mapping of keys, got {brief(section)}")
+    where = f"{file}: {env_id}"
     unknown = sorted(set(section) - KEYS)
     if unknown:
         raise ConfigError(f"{where}: unknown key(s) {unknown}; the keys are {sorted(KEYS)}")

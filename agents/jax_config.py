@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from pivot_gym.agents.config_schema import MAX_TIMESTEPS, ConfigError
-from pivot_gym.agents.config_yaml import load_yaml
+from pivot_gym.agents.config_yaml import load_section
 from pivot_gym.agents.jax_ppo import PPOSettings
 from pivot_gym.configs import CONFIG_DIR
 from pivot_gym.strict_yaml import brief
@@ -151,16 +151,8 @@ def load_jax_config(
 ) -> JaxConfig:
     """Read ``configs/ppo_jax.yml`` (or ``path``) strictly; ``timesteps`` replaces its ``n_timesteps``."""
     file = Path(path) if path is not None else DEFAULT_CONFIG
-    if not file.is_file():
-        raise ConfigError(f"no config file {file}")
-    data = load_yaml(file)
-    if not isinstance(data, dict) or env_id not in data:
-        found = list(data) if isinstance(data, dict) else data
-        raise ConfigError(f"{file}: no section for env id {env_id!r} (found {brief(found)})")
-    section = data[env_id]
+    section = load_section(file, env_id)
     where = f"{file}: {env_id}"
-    if not isinstance(section, dict):
-        raise ConfigError(f"{where} must be a mapping of keys, got {brief(section)}")
     unknown = sorted(set(section) - KEYS)
     if unknown:
         raise ConfigError(f"{where}: unknown key(s) {unknown}; the JAX trainer's keys are {sorted(KEYS)}")
