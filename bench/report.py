@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from importlib import resources
 from typing import Any
 
+from pivot_gym.baselines.agents import REFERENCE_AGENT_NAMES
 from pivot_gym.bench.conditions import SUITE
 from pivot_gym.bench.episodes import EPISODE_METRICS
 from pivot_gym.bench.roster import EPISODE_TIME, RATE_LABEL, AgentSpec
@@ -119,8 +120,35 @@ def _tier_tables(groups: Mapping[str, Mapping[str, Sequence[str]]], tiers: Seque
                 f"{t['passed']}/{len(t['conditions'])}"
             )
         columns = ["agent", "seeds", *(_tier_header(tier, names) for tier, names in by_tier.items())]
-        out.append(f"### Suite {suite}\n\n{markdown_table(list(cells.values()), columns)}")
+        leaders = [_leader(tier, names, [t for t in tiers if t["suite"] == suite]) for tier, names in by_tier.items()]
+        table = markdown_table(list(cells.values()), columns)
+        out.append(f"### Suite {suite}\n\n{table}" + "".join(f"\n\n{line}" for line in leaders if line))
     return "\n\n".join(out)
+
+
+def _leader(tier: str, names: Sequence[str], tiers: Sequence[Mapping[str, Any]]) -> str:
+    """Which agent wins the tier and by how much: the highest success over the tier's episodes among the agents
+    that ran all of its conditions (the privileged reference aside, which sees what the tier hides), the next
+    one, both with their intervals, and whether the intervals overlap."""
+    rivals = [t for t in tiers if t["tier"] == tier and len(t["conditions"]) == len(names)]
+    rivals = sorted(
+        (t for t in rivals if t["agent"] not in REFERENCE_AGENT_NAMES),
+        key=lambda t: (-t["success_mean"], -t["success_low"]),
+    )
+    if len(rivals) < 2:
+        return ""
+    first, second = rivals[:2]
+    gap = 100 * (first["success_mean"] - second["success_mean"])
+    apart = first["success_low"] > second["success_high"]
+    lead = f"{gap:.1f} points above" if round(gap, 1) > 0 else "level with"
+    return (
+        f"Best on the {tier} tier: `{first['agent']}`, {_rate(first)}, {lead} `{second['agent']}`"
+        f" ({_rate(second)}); {'the intervals do not overlap' if apart else 'the intervals overlap'}."
+    )
+
+
+def _rate(t: Mapping[str, Any]) -> str:
+    return f"{_pct1(t['success_mean'])} % [{_pct1(t['success_low'])}, {_pct1(t['success_high'])}]"
 
 
 def _pct1(x: float) -> str:

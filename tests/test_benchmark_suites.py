@@ -228,3 +228,38 @@ def test_the_privileged_reference_joins_the_default_agents_where_a_hard_conditio
     assert not set(HARD_AGENTS) & set(ALL_AGENTS)
     (spec,) = agent_specs(list(REFERENCE_AGENT_NAMES), {}, False)
     assert spec.kind == "baseline"
+
+
+def test_each_tier_names_its_best_agent_and_its_lead_the_privileged_reference_aside():
+    from pivot_gym.bench.report import _leader
+
+    def row(agent, conditions, mean, low, high):
+        return {
+            "tier": "hard",
+            "agent": agent,
+            "conditions": conditions,
+            "success_mean": mean,
+            "success_low": low,
+            "success_high": high,
+        }
+
+    both = ["a", "b"]
+    tiers = [
+        row("privileged", both, 1.0, 0.98, 1.0),  # sees what the tier hides: not a rival
+        row("adaptive", both, 0.40, 0.33, 0.47),
+        row("student", both, 0.60, 0.55, 0.65),
+        row("adaptive@1e-4s", ["a"], 0.90, 0.80, 0.95),  # ran only part of the tier
+    ]
+    line = _leader("hard", both, tiers)
+    assert line == (
+        "Best on the hard tier: `student`, 60.0 % [55.0, 65.0], 20.0 points above `adaptive` (40.0 % [33.0, 47.0]);"
+        " the intervals do not overlap."
+    )
+    tiers[1] = row("adaptive", both, 0.58, 0.50, 0.62)
+    assert _leader("hard", both, tiers).endswith(
+        "2.0 points above `adaptive` (58.0 % [50.0, 62.0]); the intervals overlap."
+    )
+    tiers[1] = row("adaptive", both, 0.60, 0.55, 0.65)
+    # a tie keeps the table's order
+    assert "`adaptive`, 60.0 % [55.0, 65.0], level with `student`" in _leader("hard", both, tiers)
+    assert _leader("hard", both, tiers[:2] + tiers[3:]) == ""  # one rival: nothing to compare
