@@ -1,6 +1,6 @@
 """pivot-gym's speed in one report, every figure beside the yardstick P measured in the same run.
 
-    python perf/report.py --json results/perf_report.json          # every section (~20-30 min on 2 cores)
+    python perf/report.py --json results/perf_report.json          # every section (~35-45 min on 2 cores)
     python perf/report.py --only yardstick default-command          # the default training command against P
     python perf/report.py --only jax-env --jax-sizes 1024 4096      # a subset
 
@@ -18,7 +18,10 @@ Sections (``--only``; all by default, in this order):
   * ``jax-time-to-success``: ``pivot-gym train --backend jax --algo ppo`` (its default config): the command's wall
     time and the ``pivot-gym benchmark --conditions randomized`` success of the policy it exports;
   * ``default-command``: ``pivot-gym train --algo ppo --seed 0`` (the default config, its early stop included):
-    the command's wall time, where it stopped, and the ``randomized`` benchmark success of its policy.
+    the command's wall time, where it stopped, and the ``randomized`` benchmark success of its policy;
+  * ``recipes``: one seed of each shipped multi-seed recipe as its command runs it, ``pivot-gym train --recipe
+    robust --seed 0`` (``robust-ppo``) and ``pivot-gym distill --seed 0`` (``student``): each command's wall time
+    and its training's (``train_info.json``), ~15 min on 2 cores.
 
 A section whose code is absent (no JAX env, no ``--backend jax``) is skipped with a message, not failed. Times
 are printed in seconds and in P; the machine is not assumed quiet: the share of CPU time stolen by the hypervisor
@@ -45,7 +48,15 @@ sys.path.insert(0, str(HERE))  # bench_training, as a sibling script
 
 import bench_training  # noqa: E402
 
-SECTIONS = ("yardstick", "env", "jax-env", "sb3-time-to-success", "jax-time-to-success", "default-command")
+SECTIONS = (
+    "yardstick",
+    "env",
+    "jax-env",
+    "sb3-time-to-success",
+    "jax-time-to-success",
+    "default-command",
+    "recipes",
+)
 JAX_SIZES = (1024, 4096, 16384, 65536)
 SUCCESS = bench_training.SUCCESS
 
@@ -270,6 +281,33 @@ def default_command(report: Report, args: argparse.Namespace) -> None:
     report.add("default-command", figures, line)
 
 
+# The shipped recipes trained with several seeds: the agent they ship as and one seed's command.
+RECIPES = {
+    "robust-ppo": ("train", "--recipe", "robust", "--algo", "ppo", "--seed", "0", "--no-progress"),
+    "student": ("distill", "--seed", "0", "--no-progress"),
+}
+
+
+def recipes(report: Report, args: argparse.Namespace) -> None:
+    for agent, command in RECIPES.items():
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(tmp) / "run"
+            t0 = bench_training.cpu_times()
+            rc, wall, cpu, _, err = run_pivot_gym(*command, "--out", str(out), timeout=args.timeout)
+            figures: dict[str, Any] = {"command": shlex.join(["pivot-gym", *command]), "exit": rc}
+            figures.update(wall_s=round(wall, 2), cpu_s=round(cpu, 2), steal_share=bench_training.steal_share(t0))
+            if rc == 0:
+                figures["train_wall_s"] = json.loads((out / "train_info.json").read_text())["wall_time_s"]
+            else:
+                figures["error"] = err.strip()[-1000:]
+        line = (
+            f"{agent} ({figures['command']}): exit {rc}, {wall:.1f} s{report.in_p(wall, cpu)}"
+            f"{_steal(figures['steal_share'])}; training {figures.get('train_wall_s')} s"
+            f"{report.in_p(figures.get('train_wall_s'))}"
+        )
+        report.add(f"recipes/{agent}", figures, line)
+
+
 RUNNERS: dict[str, Callable[[Report, argparse.Namespace], None]] = {
     "yardstick": yardstick,
     "env": env,
@@ -277,6 +315,7 @@ RUNNERS: dict[str, Callable[[Report, argparse.Namespace], None]] = {
     "sb3-time-to-success": sb3_time_to_success,
     "jax-time-to-success": jax_time_to_success,
     "default-command": default_command,
+    "recipes": recipes,
 }
 
 
