@@ -13,7 +13,7 @@ PivotEnvHard-v0:
   net_arch: [256, 256]     # SB3's PPO MlpPolicy (tanh), so the safe form loads it; only the actor is trained
   grad_steps: 4000         # Adam steps per iteration on all the data so far (minibatch MSE to the teacher)
   batch_size: 1024
-  learning_rate: 1.0e-3
+  learning_rate: 3.0e-4    # one Adam through every iteration; of 1e-3, 3e-4 and 1e-4 the best kept student
   eval_episodes: 256       # the student alone, the same seeded episodes every iteration; the best one is kept
   # Four envs side by side, each PivotEnvHard-v0 with these keys replaced: the hard tier's regimes, so that one
   # policy meets the gripper it has (or none), 1 s and 2 s moves, the unknown and the nominal object. Trained on
