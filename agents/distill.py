@@ -27,7 +27,7 @@ import numpy as np
 
 from pivot_gym.agents.teacher import PrivilegedTeacher
 
-__all__ = ["EVAL_SEED", "DistillSettings", "Student", "distill", "settings_json"]
+__all__ = ["EVAL_SEED", "DistillSettings", "Student", "distill", "mix_kwargs", "settings_json"]
 
 EVAL_SEED = 2_000_000  # evaluation episode j is seeded EVAL_SEED + j: not the benchmark's, not training's
 CLIP_OBS, EPSILON = 10.0, 1e-8  # VecNormalize's defaults, as the loader applies them
@@ -99,10 +99,17 @@ class Student:
         return np.clip(out, low, high)
 
 
-def _envs(s: DistillSettings, n: int) -> list[Any]:
-    """The vector envs of the mix (or the env alone), ``n`` envs shared equally among them."""
+def mix_kwargs(spec: Any, env_kwargs: Mapping[str, Any], part: Mapping[str, Any]) -> tuple[dict[str, Any], Any]:
+    """One env of the mix: (its keyword arguments, its episode length), ``part``'s keys over ``env_kwargs``' over
+    the registration's (``spec``), copied; ``max_episode_steps`` (which env_kwargs may shorten) apart."""
     import copy
 
+    kwargs = copy.deepcopy({**spec.kwargs, **env_kwargs, **part})
+    return kwargs, kwargs.pop("max_episode_steps", spec.max_episode_steps)
+
+
+def _envs(s: DistillSettings, n: int) -> list[Any]:
+    """The vector envs of the mix (or the env alone), ``n`` envs shared equally among them."""
     import gymnasium as gym
 
     from pivot_gym.envs.vector import PivotVectorEnv
@@ -111,8 +118,7 @@ def _envs(s: DistillSettings, n: int) -> list[Any]:
     mix = s.env_mix or ({},)
     out = []
     for part in mix:
-        kwargs = copy.deepcopy({**spec.kwargs, **s.env_kwargs, **part})
-        steps = kwargs.pop("max_episode_steps", spec.max_episode_steps)  # env_kwargs may shorten the episodes
+        kwargs, steps = mix_kwargs(spec, s.env_kwargs, part)
         out.append(PivotVectorEnv(num_envs=n // len(mix), max_episode_steps=steps, **kwargs))
     return out
 

@@ -24,10 +24,10 @@ from typing import Any
 
 from pivot_gym.agents.config_schema import ConfigError
 from pivot_gym.agents.config_yaml import load_section
-from pivot_gym.agents.distill import CLIP_OBS, EPSILON, DistillSettings, distill, settings_json
+from pivot_gym.agents.distill import CLIP_OBS, EPSILON, DistillSettings, distill, mix_kwargs, settings_json
 from pivot_gym.agents.policy_files import INFO_FILE
 from pivot_gym.agents.run_folder import RunFolderError, opened_folders
-from pivot_gym.agents.run_start import command_line
+from pivot_gym.agents.run_start import command_line, lock_command
 from pivot_gym.configs import CONFIG_DIR
 from pivot_gym.io import write_json
 from pivot_gym.strict_yaml import brief
@@ -106,13 +106,10 @@ def load_distill_config(path: str | Path | None = None, env_id: str = "PivotEnvH
 
 def _check_envs(where: str, spec: Any, env_kwargs: dict[str, Any], mix: list[dict[str, Any]]) -> None:
     """Every env of the run is a valid PivotEnv (its own error, naming the value, as a ConfigError)."""
-    import copy
-
     from pivot_gym.envs.pivot_env import make_config
 
     for j, part in enumerate(mix or [{}]):
-        kwargs = copy.deepcopy({**spec.kwargs, **env_kwargs, **part})
-        kwargs.pop("max_episode_steps", None)
+        kwargs, _ = mix_kwargs(spec, env_kwargs, part)
         try:
             make_config("PivotVectorEnv", kwargs)
         except (TypeError, ValueError) as exc:
@@ -179,8 +176,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         s = load_distill_config(args.config, args.env)
         torch.set_num_threads(args.threads)
-        command = command_line("distill") or " ".join([Path(sys.executable).name, *sys.argv])
-        with opened_folders([out], args.overwrite, command):
+        with opened_folders([out], args.overwrite, lock_command("distill")):
 
             def progress(row: dict[str, Any]) -> None:
                 if not args.no_progress:

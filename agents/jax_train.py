@@ -32,7 +32,7 @@ import numpy as np
 from pivot_gym.agents.jax_config import JaxConfig
 from pivot_gym.agents.policy_files import INFO_FILE
 from pivot_gym.agents.run_folder import opened_folders
-from pivot_gym.agents.run_start import command_line
+from pivot_gym.agents.run_start import command_line, lock_command
 from pivot_gym.agents.stopping import TrainingStopped, signals_deferred, stop_on_sigterm
 from pivot_gym.io import write_json
 
@@ -192,8 +192,7 @@ def train_jax(cfg: JaxConfig, settings: JaxRunSettings) -> list[dict[str, Any]]:
     train_info (also written as JSON). Raises RunFolderError before anything is written where a folder cannot be
     used."""
     folders = run_folders(settings.out, settings.seeds)
-    command = command_line() or " ".join([Path(sys.executable).name, *sys.argv])
-    with opened_folders(folders, settings.overwrite, command):
+    with opened_folders(folders, settings.overwrite, lock_command()):
         infos = [_info(cfg, settings, seed) for seed in settings.seeds]
         kept, status = _train_loop(cfg, settings, infos)
         with signals_deferred():

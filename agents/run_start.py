@@ -34,7 +34,7 @@ from pivot_gym.agents.run_lock import LOCK_FILE, RunLockedError, run_lock
 from pivot_gym.agents.stack import resolve_vec_env
 from pivot_gym.agents.train_config import EVAL_SEED_OFFSET, MAX_EVAL_ENVS, TrainConfig, TrainSettings
 
-__all__ = ["SEEDS", "RunPlan", "check_settings", "command_line", "opened_run"]
+__all__ = ["SEEDS", "RunPlan", "check_settings", "command_line", "lock_command", "opened_run"]
 
 # numpy's seeds (SB3 seeds its global generator with the run's seed) lie in [0, 2**32).
 SEEDS = 2**32
@@ -140,6 +140,11 @@ def command_line(command: str = "train") -> str | None:
     return " ".join(["pivot-gym", command, *sys.argv[2:]]) if sys.argv[1:2] == [command] else None
 
 
+def lock_command(command: str = "train") -> str:
+    """What a run's lock names as its owner: :func:`command_line`, or the Python process's own command line."""
+    return command_line(command) or " ".join([Path(sys.executable).name, *sys.argv])
+
+
 def _remove_if_unused(out: Path, created: bool) -> None:
     """Where ``out`` holds nothing but the lock file (the run was refused before it wrote anything), remove that,
     and the folder too where this run ``created`` it: no trace left."""
@@ -154,7 +159,7 @@ def _remove_if_unused(out: Path, created: bool) -> None:
 def _locked(out: Path) -> Iterator[None]:
     """Hold the run folder's lock; a RunFolderError names the training that holds it."""
     try:
-        with run_lock(out, command_line() or " ".join([os.path.basename(sys.executable), *sys.argv])):
+        with run_lock(out, lock_command()):
             yield
     except RunLockedError as exc:
         raise RunFolderError(str(exc)) from None

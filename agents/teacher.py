@@ -24,7 +24,15 @@ import numpy as np
 from pivot_gym.baselines.privileged import privileged_agent
 from pivot_gym.physics.plant import S_OMEGA, S_THETA, S_VY, S_Y
 from pivot_gym.sim2real.actuator import ACT_INDEX
-from pivot_gym.spaces import OBS_LAST_FORCE, OBS_OMEGA, OBS_SLIP_VY, OBS_SLIP_Y, OBS_THETA
+from pivot_gym.spaces import (
+    OBS_LAST_FORCE,
+    OBS_OMEGA,
+    OBS_SLIP_VY,
+    OBS_SLIP_Y,
+    OBS_THETA,
+    action_to_force,
+    force_to_action,
+)
 
 __all__ = ["PrivilegedTeacher", "invert_gripper", "true_observation"]
 
@@ -87,12 +95,7 @@ class PrivilegedTeacher:
         law_action = np.asarray(law_action, np.float64).reshape(-1)
         if not self.inverts:
             return law_action
-        desired = self._to_force(law_action)
+        desired = action_to_force(law_action, self.force_limit, self.normalized)
         batch = self.env.task_batch
         command = invert_gripper(desired, batch.gripper_force, batch.act, self.substeps, self.force_limit)
-        return command / self.force_limit * 2.0 - 1.0 if self.normalized else command
-
-    def _to_force(self, action: np.ndarray) -> np.ndarray:
-        if not self.normalized:
-            return action
-        return (np.clip(action, -1.0, 1.0) + 1.0) * 0.5 * self.force_limit
+        return force_to_action(command, self.force_limit, self.normalized)

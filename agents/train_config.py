@@ -22,7 +22,7 @@ __all__ = ["DEFAULT_EVAL_FREQ", "EVAL_SEED_OFFSET", "MAX_EVAL_ENVS", "TrainConfi
 EVAL_SEED_OFFSET = 10_000
 MAX_EVAL_ENVS = 50
 # Env steps between periodic evaluations of a run without an early stop (a run with one evaluates at the stop's
-# steps: a second evaluation beside it cost a sixth of the default command's time).
+# steps only: a periodic evaluation beside the stop's adds about a sixth to the default command's time).
 DEFAULT_EVAL_FREQ = 20_000
 
 
