@@ -18,6 +18,7 @@ success (ties: the later one). Deterministic for a given seed, settings and thre
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -47,7 +48,11 @@ class DistillSettings:
     grad_steps: int = 4000
     batch_size: int = 1024
     learning_rate: float = 1e-3
+    lr_decay: bool = False  # each iteration's fit decays the learning rate linearly to 0 over its grad_steps
     beta_decay: float = 0.5
+    # The teacher aims this far short of each goal (degrees; within the 1 degree success tolerance): the student's
+    # stops come later than the teacher's (it sees the angle late), and its label aims it early.
+    teacher_margin_deg: float = 0.0
     eval_episodes: int = 256
     # Envs to train in side by side: each entry's keys replace those of the env's keyword arguments (one level,
     # as gym.make merges them), with an equal share of n_envs and of eval_episodes each; () for the env alone.
@@ -124,12 +129,17 @@ def _envs(s: DistillSettings, n: int) -> list[Any]:
 
 
 def _play(
-    envs: list[Any], seeds: Sequence[int], student: Student | None, beta: float, rng: np.random.Generator
+    envs: list[Any],
+    seeds: Sequence[int],
+    student: Student | None,
+    beta: float,
+    rng: np.random.Generator,
+    margin: float = 0.0,
 ) -> tuple[float, list[np.ndarray], list[np.ndarray]]:
     """:func:`_rollout` in each env of the mix on its share of ``seeds``; success over all their episodes."""
     rates, inputs, labels, start = [], [], [], 0
     for env in envs:
-        rate, x, y = _rollout(env, seeds[start : start + env.num_envs], student, beta, rng)
+        rate, x, y = _rollout(env, seeds[start : start + env.num_envs], student, beta, rng, margin)
         start += env.num_envs
         rates.append(rate * env.num_envs)
         inputs.extend(x)
@@ -138,13 +148,19 @@ def _play(
 
 
 def _rollout(
-    env: Any, seeds: Sequence[int], student: Student | None, beta: float, rng: np.random.Generator
+    env: Any,
+    seeds: Sequence[int],
+    student: Student | None,
+    beta: float,
+    rng: np.random.Generator,
+    margin: float = 0.0,
 ) -> tuple[float, list[np.ndarray], list[np.ndarray]]:
     """Play one episode per env (env i seeded ``seeds[i]``); (success rate, inputs, teacher labels) of every step
     of a running episode: the student's stacked inputs (the raw frames where ``student`` is None, for the
-    statistics). Each env acts as the teacher with probability ``beta`` at each step, else as the student."""
+    statistics). Each env acts as the teacher with probability ``beta`` at each step, else as the student; the
+    teacher aims ``margin`` rad short of each goal."""
     obs, info = env.reset(seed=list(seeds))
-    teacher = PrivilegedTeacher(env, info)
+    teacher = PrivilegedTeacher(env, info, margin)
     n = env.num_envs
     low, high = env.single_action_space.low, env.single_action_space.high
     start, ended, success = np.ones(n, bool), np.zeros(n, bool), np.zeros(n, bool)
@@ -183,7 +199,10 @@ def _fit(student: Student, x: np.ndarray, y: np.ndarray, s: DistillSettings, opt
 
     xs, ys = torch.as_tensor(x), torch.as_tensor(y).reshape(-1, 1)
     loss = torch.zeros(())
-    for _ in range(s.grad_steps):
+    for step in range(s.grad_steps):
+        if s.lr_decay:
+            for group in optimizer.param_groups:
+                group["lr"] = s.learning_rate * (1.0 - step / s.grad_steps)
         idx = torch.randint(0, len(xs), (min(s.batch_size, len(xs)),), generator=gen)
         loss = torch.nn.functional.mse_loss(student.actor(xs[idx]), ys[idx])
         optimizer.zero_grad()
@@ -207,7 +226,8 @@ def distill(
     envs, eval_envs = _envs(s, s.n_envs), _envs(s, s.eval_episodes)
     student = Student(s, envs[0].single_observation_space.shape[0], envs[0].single_action_space, seed)
     gen = torch.Generator().manual_seed(seed)
-    _, frames, _ = _play(envs, episode_seeds[0], None, 1.0, rng)  # the teacher alone: the frame statistics
+    margin = math.radians(s.teacher_margin_deg)
+    _, frames, _ = _play(envs, episode_seeds[0], None, 1.0, rng, margin)  # the teacher alone: the statistics
     raw = np.concatenate(frames)
     student.mean, student.var = raw.mean(axis=0), raw.var(axis=0)
     policy = student.model.policy
@@ -221,7 +241,7 @@ def distill(
     eval_seeds = [EVAL_SEED + j for j in range(s.eval_episodes)]
     for it in range(s.iterations):
         beta = s.beta_decay**it
-        mixed, inputs, labels = _play(envs, episode_seeds[it + 1], student, beta, rng)
+        mixed, inputs, labels = _play(envs, episode_seeds[it + 1], student, beta, rng, margin)
         xs.extend(inputs)
         ys.extend(labels)
         x, y = np.concatenate(xs), np.concatenate(ys)

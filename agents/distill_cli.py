@@ -44,8 +44,9 @@ _INTS = {
     "batch_size": (1, 2**24),
     "eval_episodes": (1, 100_000),
 }
-_FLOATS = {"learning_rate": (0.0, 1.0), "beta_decay": (0.0, 1.0)}
-KEYS = frozenset(_INTS) | frozenset(_FLOATS) | {"net_arch", "env_kwargs", "env_mix"}
+_FLOATS = {"learning_rate": (0.0, 1.0), "beta_decay": (0.0, 1.0), "teacher_margin_deg": (0.0, 5.0)}
+_BOOLS = ("lr_decay",)
+KEYS = frozenset(_INTS) | frozenset(_FLOATS) | frozenset(_BOOLS) | {"net_arch", "env_kwargs", "env_mix"}
 
 
 def _number(where: str, value: Any, low: float, high: float, whole: bool) -> Any:
@@ -79,6 +80,11 @@ def load_distill_config(path: str | Path | None = None, env_id: str = "PivotEnvH
     for key, (lo, hi) in _FLOATS.items():
         if key in section:
             kwargs[key] = float(_number(f"{where}.{key}", section[key], lo, hi, whole=False))
+    for key in _BOOLS:
+        if key in section:
+            if not isinstance(section[key], bool):
+                raise ConfigError(f"{where}.{key} must be true or false, got {brief(section[key])}")
+            kwargs[key] = section[key]
     if "net_arch" in section:
         arch = section["net_arch"]
         if (

@@ -25,16 +25,21 @@ from pivot_gym.baselines.privileged import privileged_agent
 from pivot_gym.physics.plant import S_OMEGA, S_THETA, S_VY, S_Y
 from pivot_gym.sim2real.actuator import ACT_INDEX
 from pivot_gym.spaces import (
+    OBS_ALPHA_REF,
     OBS_LAST_FORCE,
     OBS_OMEGA,
+    OBS_OMEGA_REF,
     OBS_SLIP_VY,
     OBS_SLIP_Y,
     OBS_THETA,
+    OBS_THETA_GOAL,
+    OBS_THETA_REF,
     action_to_force,
     force_to_action,
 )
+from pivot_gym.task.kernels import E_THETA0
 
-__all__ = ["PrivilegedTeacher", "invert_gripper", "true_observation"]
+__all__ = ["PrivilegedTeacher", "invert_gripper", "shorten_move", "true_observation"]
 
 _A_GAIN, _A_OFFSET, _A_ALPHA = ACT_INDEX["gain"], ACT_INDEX["offset"], ACT_INDEX["alpha"]
 
@@ -70,14 +75,31 @@ def true_observation(env: Any, observation: np.ndarray) -> np.ndarray:
     return obs
 
 
+def shorten_move(observation: np.ndarray, theta_0: np.ndarray, margin: float) -> np.ndarray:
+    """``observation`` with each episode's move shortened by ``margin`` [rad]: the goal and the reference (angle,
+    rate, acceleration) scaled towards the start angle ``theta_0`` by ``1 - margin / |goal - theta_0|`` (at least
+    0), so that a law that follows them stops ``margin`` short of the goal; unchanged where ``margin`` is 0."""
+    obs = np.array(observation, dtype=np.float64)
+    if margin == 0.0:
+        return obs
+    theta_0 = np.asarray(theta_0, np.float64)
+    move = np.abs(obs[:, OBS_THETA_GOAL] - theta_0)
+    scale = np.where(move > margin, 1.0 - margin / np.where(move > 0.0, move, 1.0), 0.0)
+    for column in (OBS_THETA_REF, OBS_THETA_GOAL):
+        obs[:, column] = theta_0 + (obs[:, column] - theta_0) * scale
+    obs[:, OBS_OMEGA_REF] *= scale
+    obs[:, OBS_ALPHA_REF] *= scale
+    return obs
+
+
 class PrivilegedTeacher:
     """The teacher of one batch of episodes of ``env`` (a PivotVectorEnv), built from their reset info.
 
     ``actions(observation)`` gives the teacher's action for every env, in the env's action units, from the env's
     current true state (call it before each step); ``start`` marks the envs whose episode begins at this step (the
-    law's memory restarts)."""
+    law's memory restarts). ``margin`` [rad]: the law aims that far short of each goal (:func:`shorten_move`)."""
 
-    def __init__(self, env: Any, reset_info: Mapping[str, Any]) -> None:
+    def __init__(self, env: Any, reset_info: Mapping[str, Any], margin: float = 0.0) -> None:
         cfg = env.config
         self.env = env
         self.law = privileged_agent(reset_info)
@@ -85,13 +107,15 @@ class PrivilegedTeacher:
         self.force_limit = float(cfg.force_limit)
         self.normalized = bool(cfg.normalized_action)
         self.inverts = not cfg.actuator_config.is_ideal
+        self.margin = float(margin)
         self.state: Any = None
 
     def actions(self, observation: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
         """(N,) actions: the law on the true observation, through the inverted gripper where the env has one."""
-        law_action, self.state = self.law.predict(
-            true_observation(self.env, observation), self.state, start, deterministic=True
-        )
+        seen = true_observation(self.env, observation)
+        if self.margin:
+            seen = shorten_move(seen, self.env.task_batch.episode[:, E_THETA0], self.margin)
+        law_action, self.state = self.law.predict(seen, self.state, start, deterministic=True)
         law_action = np.asarray(law_action, np.float64).reshape(-1)
         if not self.inverts:
             return law_action

@@ -4,7 +4,7 @@
 #   pivot-gym distill --seed 0 --out runs/student/seed0
 PivotEnvHard-v0:
   n_envs: 256              # episodes per iteration, one per env, 64 in each env of the mix
-  iterations: 10           # the teacher's share halves every iteration (beta_decay), from 1 (the teacher alone)
+  iterations: 14           # the teacher's share halves every iteration (beta_decay), from 1 (the teacher alone)
   beta_decay: 0.5
   # The student's input: the last 30 control periods (300 ms: nine frames of the 30 fps camera), each the
   # observation with the action applied before it. Without the action history a 30-frame student reached at
@@ -14,6 +14,10 @@ PivotEnvHard-v0:
   grad_steps: 4000         # Adam steps per iteration on all the data so far (minibatch MSE to the teacher)
   batch_size: 1024
   learning_rate: 3.0e-4    # one Adam through every iteration; of 1e-3, 3e-4 and 1e-4 the best kept student
+  lr_decay: true           # each iteration's fit ends at a rate of 0: the evaluations no longer jump between iterations
+  # The teacher stops 0.8 deg short of each goal (the success tolerance is 1 deg): the student, which sees the angle
+  # late, stopped a median 0.7 deg past the goal when it imitated a teacher that aims at the goal itself.
+  teacher_margin_deg: 0.8
   eval_episodes: 256       # the student alone, the same seeded episodes every iteration; the best one is kept
   # Four envs side by side, each PivotEnvHard-v0 with these keys replaced: the hard tier's regimes, so that one
   # policy meets the gripper it has (or none), 1 s and 2 s moves, the unknown and the nominal object. Trained on

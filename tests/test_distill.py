@@ -17,7 +17,7 @@ from pivot_gym.agents.artifacts import load_trained
 from pivot_gym.agents.distill import DistillSettings, Student
 from pivot_gym.agents.distill_cli import load_distill_config, main
 from pivot_gym.agents.policy_files import sha256
-from pivot_gym.agents.teacher import PrivilegedTeacher, invert_gripper, true_observation
+from pivot_gym.agents.teacher import PrivilegedTeacher, invert_gripper, shorten_move, true_observation
 from pivot_gym.baselines.privileged import reference_env_kwargs
 from pivot_gym.bench.roster import FastPolicy
 from pivot_gym.envs.vector import PivotVectorEnv
@@ -96,6 +96,44 @@ def test_the_teacher_passes_hard_episodes_through_the_hard_gripper():
     assert success.all()
 
 
+def test_a_shortened_move_scales_the_goal_and_the_reference_towards_the_start():
+    from pivot_gym.spaces import N_OBS, OBS_ALPHA_REF, OBS_OMEGA_REF, OBS_THETA_GOAL, OBS_THETA_REF
+
+    obs = np.arange(2 * N_OBS, dtype=np.float64).reshape(2, N_OBS)
+    obs[:, [OBS_THETA_REF, OBS_OMEGA_REF, OBS_ALPHA_REF, OBS_THETA_GOAL]] = [[0.75, -0.2, -1.0, 0.5]] * 2
+    out = shorten_move(obs, np.array([1.0, 1.0]), 0.1)  # a 0.5 rad move, 0.1 rad shorter: scale 0.8
+    picked = out[0, [OBS_THETA_REF, OBS_OMEGA_REF, OBS_ALPHA_REF, OBS_THETA_GOAL]]
+    np.testing.assert_allclose(picked, [0.8, -0.16, -0.8, 0.6], rtol=1e-14)
+    others = [j for j in range(N_OBS) if j not in (OBS_THETA_REF, OBS_OMEGA_REF, OBS_ALPHA_REF, OBS_THETA_GOAL)]
+    np.testing.assert_array_equal(out[:, others], obs[:, others])
+    still = shorten_move(obs, np.array([1.0, 1.0]), 0.6)  # a margin longer than the move: no move at all
+    np.testing.assert_allclose(still[0, [OBS_THETA_REF, OBS_OMEGA_REF, OBS_THETA_GOAL]], [1.0, 0.0, 1.0])
+    np.testing.assert_array_equal(shorten_move(obs, np.array([1.0, 1.0]), 0.0), obs)
+
+
+def test_a_teacher_with_a_margin_stops_that_far_short_of_the_goal():
+    """On the hard env (its slow gripper inverted) the teacher without a margin ends within 0.1 deg of each goal;
+    with a 0.6 deg margin it ends 0.6 deg short of it (on the start's side), still a success (1 deg tolerance)."""
+    from pivot_gym.task.kernels import E_GOAL, E_THETA0
+
+    ends = {}
+    for margin_deg in (0.0, 0.6):
+        env = PivotVectorEnv(num_envs=6, **copy.deepcopy(HARD_KWARGS))
+        obs, info = env.reset(seed=list(range(400, 406)))
+        theta_0, goal = env.task_batch.episode[:, E_THETA0].copy(), env.task_batch.episode[:, E_GOAL].copy()
+        teacher = PrivilegedTeacher(env, info, np.radians(margin_deg))
+        start = np.ones(6, bool)
+        for _ in range(env.max_episode_steps - 1):  # up to the last step (the time limit's, which resets)
+            obs, _, term, trunc, _ = env.step(teacher.actions(obs, start)[:, None])
+            start[:] = False
+            assert not (term | trunc).any()
+        ends[margin_deg] = np.degrees((env.plant_state[:, 0] - goal) * np.sign(theta_0 - goal))
+        *_, trunc, step_info = env.step(teacher.actions(obs, start)[:, None])
+        assert trunc.all() and step_info["is_success"].all()
+    np.testing.assert_allclose(ends[0.0], 0.0, atol=0.1)
+    np.testing.assert_allclose(ends[0.6], 0.6, atol=0.1)
+
+
 def test_a_loaded_policy_sees_the_input_it_was_trained_on(tmp_path):
     """The benchmark's loader builds each step's input from the observation and the previous action exactly as
     the distillation's rollouts do: the same actions on the same episode, step by step."""
@@ -147,6 +185,8 @@ def test_a_run_is_deterministic_and_says_what_it_did(tmp_path):
         ("n_envs", "0", "n_envs must be a whole number in [1, 100000], got 0"),
         ("beta_decay", "1.5", "beta_decay must be a number in [0, 1], got 1.5"),
         ("net_arch", "[8, 0]", "net_arch must be a list of layer widths in [1, 4096], got [8, 0]"),
+        ("lr_decay", "1", "lr_decay must be true or false, got 1"),
+        ("teacher_margin_deg", "6", "teacher_margin_deg must be a number in [0, 5], got 6"),
         ("teacher", "oracle", "unknown key(s) ['teacher']"),
         ("env_mix", "[{}, {}, {}]", "n_envs = 4 must be a multiple of the 3 envs of env_mix"),
         ("env_mix", "[{move_time: -1.0}]", "env_mix[0]: "),
@@ -189,9 +229,9 @@ def test_a_mix_of_envs_shares_the_episodes(tmp_path, monkeypatch):
     seen: list[tuple[int, bool]] = []
     rollout = distill._rollout
 
-    def spy(env, seeds, student, beta, rng):
+    def spy(env, seeds, student, beta, rng, margin):
         seen.append((len(seeds), env.config.actuator_config.is_ideal))
-        return rollout(env, seeds, student, beta, rng)
+        return rollout(env, seeds, student, beta, rng, margin)
 
     monkeypatch.setattr(distill, "_rollout", spy)
     text = TINY.replace("  iterations: 2\n", "  iterations: 1\n").replace("eval_episodes: 3", "eval_episodes: 2")
@@ -201,3 +241,36 @@ def test_a_mix_of_envs_shares_the_episodes(tmp_path, monkeypatch):
     assert seen == [(2, False), (2, True), (2, False), (2, True), (1, False), (1, True)]
     info = json.loads((tmp_path / "run" / "train_info.json").read_text())
     assert info["settings"]["env_mix"] == [{}, {"actuator": {}}]
+
+
+class _Recorder:
+    """An optimizer stand-in that records the learning rate of each step."""
+
+    def __init__(self, lr: float) -> None:
+        self.param_groups = [{"lr": lr}]
+        self.rates: list[float] = []
+
+    def zero_grad(self) -> None:
+        pass
+
+    def step(self) -> None:
+        self.rates.append(self.param_groups[0]["lr"])
+
+
+@pytest.mark.parametrize("decay", [False, True])
+def test_an_iterations_fit_decays_its_learning_rate_to_zero_when_asked(decay):
+    """lr_decay: each iteration's grad_steps run from learning_rate linearly towards 0, the next iteration starts
+    at learning_rate again; without it every step uses learning_rate."""
+    import gymnasium as gym
+    import torch
+
+    from pivot_gym.agents.distill import _fit
+
+    s = DistillSettings(frame_stack=2, net_arch=(4,), grad_steps=4, batch_size=8, learning_rate=0.02, lr_decay=decay)
+    student = Student(s, 3, gym.spaces.Box(-1.0, 1.0, (1,), np.float32), seed=0)
+    x, y = np.zeros((16, 8), np.float32), np.zeros(16, np.float32)
+    optimizer = _Recorder(s.learning_rate)
+    for _ in range(2):
+        _fit(student, x, y, s, optimizer, torch.Generator().manual_seed(0))
+    once = [0.02, 0.015, 0.01, 0.005] if decay else [0.02] * 4
+    assert optimizer.rates == pytest.approx(once * 2)
