@@ -10,9 +10,12 @@ value head is not trained) regressed on the teacher's actions.
 Iteration i plays ``n_envs`` new episodes of the env in which each env's action at each step is the teacher's with
 probability ``beta_decay ** i`` (the first iteration: the teacher alone) and the student's otherwise; every visited
 step is labelled with the teacher's action and joins the data, and the student is trained on all the data so far
-(``grad_steps`` Adam steps of minibatch MSE). After each iteration the student alone plays the evaluation episodes
-(seeded :data:`EVAL_SEED` + j, the same every iteration); the policy kept is the iteration with the highest
-success (ties: the later one). Deterministic for a given seed, settings and thread count.
+(``grad_steps`` Adam steps of minibatch MSE, the learning rate decaying linearly to 0 over them with ``lr_decay``;
+one optimizer through every iteration). The teacher can aim ``teacher_margin_deg`` short of each goal
+(:func:`pivot_gym.agents.teacher.shorten_move`): a student that sees the angle late stops later than its teacher,
+so the label that stops short puts the student's stop on the goal. After each iteration the student alone plays
+the evaluation episodes (seeded :data:`EVAL_SEED` + j, the same every iteration); the policy kept is the
+iteration with the highest success (ties: the later one). Deterministic for a given seed, settings and thread count.
 """
 
 from __future__ import annotations
