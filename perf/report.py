@@ -90,6 +90,18 @@ def run_pivot_gym(*args: str, timeout: float) -> Ran:
     return Ran(done.returncode, time.perf_counter() - start, _children_cpu() - cpu, done.stdout, done.stderr)
 
 
+def run_measured(*args: str, timeout: float) -> tuple[Ran, dict[str, Any]]:
+    """``pivot-gym ARGS`` as its own process, with the figures every whole-command section records: its exit
+    status, wall and CPU seconds, the share of CPU time stolen meanwhile, and where it failed its stderr's end."""
+    t0 = bench_training.cpu_times()
+    ran = run_pivot_gym(*args, timeout=timeout)
+    figures: dict[str, Any] = {"exit": ran.rc, "wall_s": round(ran.wall, 2), "cpu_s": round(ran.cpu, 2)}
+    figures["steal_share"] = bench_training.steal_share(t0)
+    if ran.rc != 0:
+        figures["error"] = ran.stderr.strip()[-1000:]
+    return ran, figures
+
+
 def has_option(command: str, option: str) -> bool:
     """Whether ``pivot-gym COMMAND --help`` lists ``option``."""
     ran = run_pivot_gym(command, "--help", timeout=120)
@@ -254,12 +266,9 @@ def default_command(report: Report, args: argparse.Namespace) -> None:
             why = f"{out} exists: --keep takes a new folder"
             report.add("default-command", {"error": why}, why)
             return
-        t0 = bench_training.cpu_times()
-        rc, wall, cpu, _, err = run_pivot_gym(
+        (rc, wall, cpu, _, _), figures = run_measured(
             "train", "--algo", "ppo", "--seed", "0", "--out", str(out), timeout=args.timeout
         )
-        figures: dict[str, Any] = {"exit": rc, "wall_s": round(wall, 2), "cpu_s": round(cpu, 2)}
-        figures["steal_share"] = bench_training.steal_share(t0)
         if rc == 0:
             info = json.loads((out / "train_info.json").read_text())
             stop = info.get("stop_at_success") or {}
@@ -270,8 +279,6 @@ def default_command(report: Report, args: argparse.Namespace) -> None:
                 stop_history=stop.get("history"),
                 benchmark=benchmark_success(out, Path(tmp) / "bench", args.episodes, args.timeout),
             )
-        else:
-            figures["error"] = err.strip()[-1000:]
     line = (
         f"pivot-gym train --algo ppo --seed 0: exit {rc}, {wall:.1f} s{report.in_p(wall, cpu)}"
         f"{_steal(figures['steal_share'])}"
@@ -292,14 +299,10 @@ def recipes(report: Report, args: argparse.Namespace) -> None:
     for agent, command in RECIPES.items():
         with tempfile.TemporaryDirectory() as tmp:
             out = Path(tmp) / "run"
-            t0 = bench_training.cpu_times()
-            rc, wall, cpu, _, err = run_pivot_gym(*command, "--out", str(out), timeout=args.timeout)
-            figures: dict[str, Any] = {"command": shlex.join(["pivot-gym", *command]), "exit": rc}
-            figures.update(wall_s=round(wall, 2), cpu_s=round(cpu, 2), steal_share=bench_training.steal_share(t0))
+            (rc, wall, cpu, _, _), measured = run_measured(*command, "--out", str(out), timeout=args.timeout)
+            figures: dict[str, Any] = {"command": shlex.join(["pivot-gym", *command]), **measured}
             if rc == 0:
                 figures["train_wall_s"] = json.loads((out / "train_info.json").read_text())["wall_time_s"]
-            else:
-                figures["error"] = err.strip()[-1000:]
         line = (
             f"{agent} ({figures['command']}): exit {rc}, {wall:.1f} s{report.in_p(wall, cpu)}"
             f"{_steal(figures['steal_share'])}; training {figures.get('train_wall_s')} s"
