@@ -14,7 +14,7 @@ PivotEnvHard-v0:
   grad_steps: 4000         # Adam steps per iteration on all the data so far (minibatch MSE to the teacher)
   batch_size: 1024
   learning_rate: 3.0e-4    # one Adam through every iteration; of 1e-3, 3e-4 and 1e-4 the best kept student
-  lr_decay: true           # each iteration's fit ends at a rate of 0: the evaluations no longer jump between iterations
+  lr_decay: true           # each iteration's fit ends at a rate of 0 (at a constant one the evaluations jump by tens of points)
   # The teacher stops 0.8 deg short of each goal (the success tolerance is 1 deg): the student, which sees the angle
   # late, stopped a median 0.7 deg past the goal when it imitated a teacher that aims at the goal itself.
   teacher_margin_deg: 0.8
