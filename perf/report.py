@@ -15,8 +15,10 @@ Sections (``--only``; all by default, in this order):
   * ``sb3-time-to-success``: PPO on SB3 (configs/ppo.yml), training wall time until the deterministic policy
     succeeds on >= 95 % of 50 ``randomized`` episodes (:func:`perf.bench_training.time_to_success`, evaluation
     pauses excluded);
-  * ``jax-time-to-success``: ``pivot-gym train --backend jax --algo ppo`` (its default config): the command's wall
-    time and the ``pivot-gym benchmark --conditions randomized`` success of the policy it exports;
+  * ``jax-time-to-success``: ``pivot-gym train --backend jax --algo ppo --seed k`` (its default config) for each
+    of ``--jax-seeds`` (0 1 2), one command after another in one compilation cache that starts empty: each
+    training's wall time (the first compiles, the later ones load the compiled program), their median, and the
+    ``pivot-gym benchmark --conditions randomized`` success of each exported policy;
   * ``default-command``: ``pivot-gym train --algo ppo --seed 0`` (the default config, its early stop included):
     the command's wall time, where it stopped, and the ``randomized`` benchmark success of its policy;
   * ``recipes``: one seed of each shipped multi-seed recipe as its command runs it, ``pivot-gym train --recipe
@@ -33,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import shlex
 import subprocess
@@ -77,12 +80,16 @@ def _children_cpu() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def run_pivot_gym(*args: str, timeout: float) -> Ran:
-    """``pivot-gym ARGS`` as its own process."""
+def run_pivot_gym(*args: str, timeout: float, env: dict[str, str] | None = None) -> Ran:
+    """``pivot-gym ARGS`` as its own process (``env``: variables set for it over this process's)."""
     start, cpu = time.perf_counter(), _children_cpu()
     try:
         done = subprocess.run(
-            [sys.executable, "-m", "pivot_gym", *args], capture_output=True, text=True, timeout=timeout
+            [sys.executable, "-m", "pivot_gym", *args],
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+            env=None if env is None else {**os.environ, **env},
         )
     except subprocess.TimeoutExpired as exc:
         wall = time.perf_counter() - start
@@ -90,11 +97,11 @@ def run_pivot_gym(*args: str, timeout: float) -> Ran:
     return Ran(done.returncode, time.perf_counter() - start, _children_cpu() - cpu, done.stdout, done.stderr)
 
 
-def run_measured(*args: str, timeout: float) -> tuple[Ran, dict[str, Any]]:
+def run_measured(*args: str, timeout: float, env: dict[str, str] | None = None) -> tuple[Ran, dict[str, Any]]:
     """``pivot-gym ARGS`` as its own process, with the figures every whole-command section records: its exit
     status, wall and CPU seconds, the share of CPU time stolen meanwhile, and where it failed its stderr's end."""
     t0 = bench_training.cpu_times()
-    ran = run_pivot_gym(*args, timeout=timeout)
+    ran = run_pivot_gym(*args, timeout=timeout, env=env)
     figures: dict[str, Any] = {"exit": ran.rc, "wall_s": round(ran.wall, 2), "cpu_s": round(ran.cpu, 2)}
     figures["steal_share"] = bench_training.steal_share(t0)
     if ran.rc != 0:
@@ -237,26 +244,56 @@ def sb3_time_to_success(report: Report, args: argparse.Namespace) -> None:
 
 
 def jax_time_to_success(report: Report, args: argparse.Namespace) -> None:
+    """``pivot-gym train --backend jax --algo ppo --seed k`` for each of ``--jax-seeds``, one command after another,
+    all in one compilation cache that starts empty: the first command compiles the training program (a user's first
+    call), the later ones load it from the cache (every later call of the same config). Each seed's training wall
+    time (its ``train_info.json``: from the first reset, compilation included, evaluations excluded), the whole
+    command's, and the ``randomized`` benchmark success of the policy it exported."""
     if not has_option("train", "--backend"):
         report.add(
             "jax-time-to-success", {"skipped": "no --backend option"}, "skipped: pivot-gym train has no --backend"
         )
         return
+    runs: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "run"
-        train = ["train", "--backend", "jax", "--algo", "ppo", "--seed", str(args.seeds[0]), "--out", str(out)]
-        rc, wall, cpu, stdout, err = run_pivot_gym(*train, "--no-progress", timeout=args.timeout)
-        figures: dict[str, Any] = {"exit": rc, "wall_s": round(wall, 2), "cpu_s": round(cpu, 2)}
-        figures["printed"] = stdout.strip()[-2000:]
-        if rc == 0:
-            policy = next((p.parent for p in sorted(out.rglob("manifest.json"))), out)
-            figures["policy"] = str(policy.relative_to(out))
-            figures["benchmark"] = benchmark_success(policy, Path(tmp) / "bench", args.episodes, args.timeout)
-        else:
-            figures["error"] = err.strip()[-1000:]
-    bench = figures.get("benchmark", {})
-    line = f"pivot-gym train --backend jax: exit {rc}, {wall:.1f} s{report.in_p(wall, cpu)}; randomized {_rate(bench)}"
-    report.add("jax-time-to-success", figures, line)
+        cache = {"JAX_COMPILATION_CACHE_DIR": str(Path(tmp) / "cache")}
+        for seed in args.jax_seeds:
+            out = Path(tmp) / f"seed{seed}"
+            train = ("train", "--backend", "jax", "--algo", "ppo", "--seed", str(seed), "--out", str(out))
+            ran, figures = run_measured(*train, "--no-progress", timeout=args.timeout, env=cache)
+            figures.update(seed=seed, cache="empty" if not runs else f"filled by seed {args.jax_seeds[0]}")
+            if ran.rc == 0:
+                info = json.loads((out / "train_info.json").read_text())
+                figures.update(
+                    train_wall_s=info["wall_time_s"],
+                    timesteps_done=info["timesteps_done"],
+                    status=info["status"],
+                    training_evaluation=info.get("final_evaluation", {}).get("success"),
+                    benchmark=benchmark_success(out, Path(tmp) / f"bench{seed}", args.episodes, args.timeout),
+                )
+            runs.append(figures)
+            print(f"  seed {seed} (compilation cache {figures['cache']}): {_jax_run_line(report, figures)}", flush=True)
+    walls = sorted(r.get("train_wall_s", float("inf")) for r in runs)
+    median = walls[len(walls) // 2]
+    result: dict[str, Any] = {"runs": runs, "median_train_wall_s": median}
+    result["cold_train_wall_s"] = runs[0].get("train_wall_s")
+    line = (
+        f"PPO (JAX) to >= {SUCCESS:.0%}, seeds {args.jax_seeds} one after another: median training "
+        f"{median:.1f} s{report.in_p(median)}; the first (an empty compilation cache) "
+        f"{result['cold_train_wall_s']} s{report.in_p(result['cold_train_wall_s'])}"
+    )
+    report.add("jax-time-to-success", result, line)
+
+
+def _jax_run_line(report: Report, figures: dict[str, Any]) -> str:
+    if figures["exit"] != 0:
+        return f"exit {figures['exit']}: {figures.get('error', '')[-300:]}"
+    return (
+        f"training {figures['train_wall_s']} s{report.in_p(figures['train_wall_s'])}, whole command "
+        f"{figures['wall_s']} s{_steal(figures['steal_share'])}, {figures['timesteps_done']} steps "
+        f"({figures['status']}), evaluation {figures['training_evaluation']}; "
+        f"randomized {_rate(figures['benchmark'])}"
+    )
 
 
 def default_command(report: Report, args: argparse.Namespace) -> None:
@@ -337,6 +374,9 @@ def parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     parser.add_argument("--only", nargs="+", choices=SECTIONS, default=list(SECTIONS), help="sections to run")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0], help="training seeds (time to success)")
+    parser.add_argument(
+        "--jax-seeds", nargs="+", type=int, default=[0, 1, 2], help="training seeds of the JAX time to success"
+    )
     parser.add_argument(
         "--env-args", default="", metavar="ARGS", help="options for perf/bench_env.py, e.g. '--sizes 64,1024'"
     )
