@@ -12,10 +12,11 @@ probability ``beta_decay ** i`` (the first iteration: the teacher alone) and the
 step is labelled with the teacher's action and joins the data, and the student is trained on all the data so far
 (``grad_steps`` Adam steps of minibatch MSE, the learning rate decaying linearly to 0 over them with ``lr_decay``;
 one optimizer through every iteration). The teacher can aim ``teacher_margin_deg`` short of each goal
-(:func:`pivot_gym.agents.teacher.shorten_move`): a student that sees the angle late stops later than its teacher,
-so the label that stops short puts the student's stop on the goal. After each iteration the student alone plays
-the evaluation episodes (seeded :data:`EVAL_SEED` + j, the same every iteration); the policy kept is the
-iteration with the highest success (ties: the later one). Deterministic for a given seed, settings and thread count.
+(:func:`pivot_gym.agents.teacher.shorten_move`; one margin for every env, or one per env of the mix): a student that
+sees the angle late stops later than its teacher, so the label that stops short puts the student's stop on the goal.
+After each iteration the student alone plays the evaluation episodes (seeded :data:`EVAL_SEED` + j, the same every
+iteration); the policy kept is the iteration with the highest success (ties: the later one). Deterministic for a
+given seed, settings and thread count.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ import numpy as np
 
 from pivot_gym.agents.teacher import PrivilegedTeacher
 
-__all__ = ["EVAL_SEED", "DistillSettings", "Student", "distill", "mix_kwargs", "settings_json"]
+__all__ = ["EVAL_SEED", "DistillSettings", "Student", "distill", "mix_kwargs", "settings_json", "teacher_margins"]
 
 EVAL_SEED = 2_000_000  # evaluation episode j is seeded EVAL_SEED + j: not the benchmark's, not training's
 CLIP_OBS, EPSILON = 10.0, 1e-8  # VecNormalize's defaults, as the loader applies them
@@ -53,9 +54,9 @@ class DistillSettings:
     learning_rate: float = 1e-3
     lr_decay: bool = False  # each iteration's fit decays the learning rate linearly to 0 over its grad_steps
     beta_decay: float = 0.5
-    # The teacher aims this far short of each goal (degrees; within the 1 degree success tolerance): the student's
-    # stops come later than the teacher's (it sees the angle late), and its label aims it early.
-    teacher_margin_deg: float = 0.0
+    # The teacher aims this far short of each goal (degrees): the student's stops come later than the teacher's (it
+    # sees the angle late), and its label aims it early. One number for every env, or one per env of env_mix.
+    teacher_margin_deg: float | tuple[float, ...] = 0.0
     eval_episodes: int = 256
     # Envs to train in side by side: each entry's keys replace those of the env's keyword arguments (one level,
     # as gym.make merges them), with an equal share of n_envs and of eval_episodes each; () for the env alone.
@@ -116,6 +117,18 @@ def mix_kwargs(spec: Any, env_kwargs: Mapping[str, Any], part: Mapping[str, Any]
     return kwargs, kwargs.pop("max_episode_steps", spec.max_episode_steps)
 
 
+def teacher_margins(s: DistillSettings) -> list[float]:
+    """The teacher's margin [rad] in each env of the mix (one env without a mix): ``teacher_margin_deg`` itself
+    where it is one number, else its entry for that env."""
+    n = len(s.env_mix) or 1
+    degrees = s.teacher_margin_deg
+    if isinstance(degrees, tuple):
+        if len(degrees) != n:
+            raise ValueError(f"teacher_margin_deg has {len(degrees)} entries for the {n} envs of the mix")
+        return [math.radians(d) for d in degrees]
+    return [math.radians(degrees)] * n
+
+
 def _envs(s: DistillSettings, n: int) -> list[Any]:
     """The vector envs of the mix (or the env alone), ``n`` envs shared equally among them."""
     import gymnasium as gym
@@ -137,11 +150,13 @@ def _play(
     student: Student | None,
     beta: float,
     rng: np.random.Generator,
-    margin: float = 0.0,
+    margins: Sequence[float] | None = None,
 ) -> tuple[float, list[np.ndarray], list[np.ndarray]]:
-    """:func:`_rollout` in each env of the mix on its share of ``seeds``; success over all their episodes."""
+    """:func:`_rollout` in each env of the mix on its share of ``seeds``, its teacher aiming ``margins[j]`` rad short
+    (None: 0); success over all their episodes."""
     rates, inputs, labels, start = [], [], [], 0
-    for env in envs:
+    for j, env in enumerate(envs):
+        margin = 0.0 if margins is None else margins[j]
         rate, x, y = _rollout(env, seeds[start : start + env.num_envs], student, beta, rng, margin)
         start += env.num_envs
         rates.append(rate * env.num_envs)
@@ -229,8 +244,8 @@ def distill(
     envs, eval_envs = _envs(s, s.n_envs), _envs(s, s.eval_episodes)
     student = Student(s, envs[0].single_observation_space.shape[0], envs[0].single_action_space, seed)
     gen = torch.Generator().manual_seed(seed)
-    margin = math.radians(s.teacher_margin_deg)
-    _, frames, _ = _play(envs, episode_seeds[0], None, 1.0, rng, margin)  # the teacher alone: the statistics
+    margins = teacher_margins(s)
+    _, frames, _ = _play(envs, episode_seeds[0], None, 1.0, rng, margins)  # the teacher alone: the statistics
     raw = np.concatenate(frames)
     student.mean, student.var = raw.mean(axis=0), raw.var(axis=0)
     policy = student.model.policy
@@ -244,7 +259,7 @@ def distill(
     eval_seeds = [EVAL_SEED + j for j in range(s.eval_episodes)]
     for it in range(s.iterations):
         beta = s.beta_decay**it
-        mixed, inputs, labels = _play(envs, episode_seeds[it + 1], student, beta, rng, margin)
+        mixed, inputs, labels = _play(envs, episode_seeds[it + 1], student, beta, rng, margins)
         xs.extend(inputs)
         ys.extend(labels)
         x, y = np.concatenate(xs), np.concatenate(ys)
@@ -272,4 +287,6 @@ def settings_json(s: DistillSettings) -> dict[str, Any]:
     out["env_kwargs"] = dict(s.env_kwargs)
     out["net_arch"] = list(s.net_arch)
     out["env_mix"] = [dict(part) for part in s.env_mix]
+    if isinstance(s.teacher_margin_deg, tuple):
+        out["teacher_margin_deg"] = list(s.teacher_margin_deg)
     return out

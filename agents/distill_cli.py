@@ -44,9 +44,15 @@ _INTS = {
     "batch_size": (1, 2**24),
     "eval_episodes": (1, 100_000),
 }
-_FLOATS = {"learning_rate": (0.0, 1.0), "beta_decay": (0.0, 1.0), "teacher_margin_deg": (0.0, 5.0)}
+_FLOATS = {"learning_rate": (0.0, 1.0), "beta_decay": (0.0, 1.0)}
+_MARGIN = (0.0, 5.0)  # teacher_margin_deg: a number, or a list of them (one per env of env_mix)
 _BOOLS = ("lr_decay",)
-KEYS = frozenset(_INTS) | frozenset(_FLOATS) | frozenset(_BOOLS) | {"net_arch", "env_kwargs", "env_mix"}
+KEYS = (
+    frozenset(_INTS)
+    | frozenset(_FLOATS)
+    | frozenset(_BOOLS)
+    | {"teacher_margin_deg", "net_arch", "env_kwargs", "env_mix"}
+)
 
 
 def _number(where: str, value: Any, low: float, high: float, whole: bool) -> Any:
@@ -106,8 +112,21 @@ def load_distill_config(path: str | Path | None = None, env_id: str = "PivotEnvH
         if mix and value % len(mix):
             raise ConfigError(f"{where}.{key} = {value} must be a multiple of the {len(mix)} envs of env_mix")
     kwargs["env_mix"] = tuple(dict(part) for part in mix)
+    if "teacher_margin_deg" in section:
+        kwargs["teacher_margin_deg"] = _margin(f"{where}.teacher_margin_deg", section["teacher_margin_deg"], len(mix))
     _check_envs(where, spec, env_kwargs, mix)
     return DistillSettings(**kwargs)
+
+
+def _margin(where: str, value: Any, n_mix: int) -> float | tuple[float, ...]:
+    """teacher_margin_deg: one number in its range, or a list of one per env of env_mix."""
+    if not isinstance(value, list):
+        return float(_number(where, value, *_MARGIN, whole=False))
+    if len(value) != max(n_mix, 1) or not n_mix:
+        raise ConfigError(
+            f"{where} must be a number, or a list of one number per env of env_mix ({n_mix} envs), got {brief(value)}"
+        )
+    return tuple(float(_number(f"{where}[{j}]", v, *_MARGIN, whole=False)) for j, v in enumerate(value))
 
 
 def _check_envs(where: str, spec: Any, env_kwargs: dict[str, Any], mix: list[dict[str, Any]]) -> None:

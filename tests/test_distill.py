@@ -187,6 +187,8 @@ def test_a_run_is_deterministic_and_says_what_it_did(tmp_path):
         ("net_arch", "[8, 0]", "net_arch must be a list of layer widths in [1, 4096], got [8, 0]"),
         ("lr_decay", "1", "lr_decay must be true or false, got 1"),
         ("teacher_margin_deg", "6", "teacher_margin_deg must be a number in [0, 5], got 6"),
+        ("teacher_margin_deg", "[0.5]", "teacher_margin_deg must be a number, or a list of one number per env of "),
+        ("teacher_margin_deg", "'0.5'", "teacher_margin_deg must be a number in [0, 5], got '0.5'"),
         ("teacher", "oracle", "unknown key(s) ['teacher']"),
         ("env_mix", "[{}, {}, {}]", "n_envs = 4 must be a multiple of the 3 envs of env_mix"),
         ("env_mix", "[{move_time: -1.0}]", "env_mix[0]: "),
@@ -241,6 +243,34 @@ def test_a_mix_of_envs_shares_the_episodes(tmp_path, monkeypatch):
     assert seen == [(2, False), (2, True), (2, False), (2, True), (1, False), (1, True)]
     info = json.loads((tmp_path / "run" / "train_info.json").read_text())
     assert info["settings"]["env_mix"] == [{}, {"actuator": {}}]
+
+
+def test_each_env_of_the_mix_gets_its_own_teacher_margin(tmp_path, monkeypatch):
+    """teacher_margin_deg as a list: the teacher of env j aims entry j short of each goal (the statistics pass and
+    the iterations), the evaluation runs the student alone without one; a list of another length exits 2."""
+    from pivot_gym.agents import distill
+
+    seen: list[tuple[bool, float]] = []
+    rollout = distill._rollout
+
+    def spy(env, seeds, student, beta, rng, margin):
+        seen.append((env.config.actuator_config.is_ideal, round(float(np.degrees(margin)), 9)))
+        return rollout(env, seeds, student, beta, rng, margin)
+
+    monkeypatch.setattr(distill, "_rollout", spy)
+    text = TINY.replace("  iterations: 2\n", "  iterations: 1\n").replace("eval_episodes: 3", "eval_episodes: 2")
+    mix = "  env_mix: [{}, {actuator: {}}]\n"
+    cfg = _config(tmp_path, text + mix + "  teacher_margin_deg: [0.0, 0.7]\n")
+    assert main(["--config", str(cfg), "--out", str(tmp_path / "run"), "--no-progress"]) == 0
+    assert seen == [(False, 0.0), (True, 0.7), (False, 0.0), (True, 0.7), (False, 0.0), (True, 0.0)]
+    info = json.loads((tmp_path / "run" / "train_info.json").read_text())
+    assert info["settings"]["teacher_margin_deg"] == [0.0, 0.7]
+    with pytest.raises(ValueError, match="3 entries for the 2 envs"):
+        distill.teacher_margins(DistillSettings(env_mix=({}, {}), teacher_margin_deg=(0.1, 0.2, 0.3)))
+    three = _config(tmp_path, text + mix + "  teacher_margin_deg: [0.1, 0.2, 0.3]\n")
+    with pytest.raises(SystemExit) as exc:
+        main(["--config", str(three), "--out", str(tmp_path / "other")])
+    assert exc.value.code == 2 and not (tmp_path / "other").exists()
 
 
 class _Recorder:
