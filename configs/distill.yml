@@ -20,9 +20,10 @@ PivotEnvHard-v0:
   teacher_margin_deg: 0.8
   eval_episodes: 256       # the student alone, the same seeded episodes every iteration; the best one is kept
   # Four envs side by side, each PivotEnvHard-v0 with these keys replaced: the hard tier's regimes, so that one
-  # policy meets the gripper it has (or none), 1 s and 2 s moves, the unknown and the nominal object. Trained on
-  # PivotEnvHard-v0 alone, a student drives every gripper as the slow one. The numbers restate the preset's
-  # (pivot_gym.sim2real.presets.HARD_KWARGS; tests/test_shipped_configs.py checks them).
+  # policy meets the gripper it has (or none), 1 s and 2 s moves, the unknown and the nominal object, and the
+  # camera at its severe end. Trained on PivotEnvHard-v0 alone, a student drives every gripper as the slow one. The
+  # numbers restate the preset's and the hard-camera condition's (pivot_gym.sim2real.presets.HARD_KWARGS,
+  # pivot_gym.bench.hard; tests/test_shipped_configs.py checks them).
   env_mix:
     - {}                   # PivotEnvHard-v0 (the hard and hard-known-object conditions)
     - {actuator: {}}       # an ideal gripper (hard-ideal-gripper)
@@ -32,3 +33,12 @@ PivotEnvHard-v0:
     - move_time: 2.0       # PivotEnv-v0's task (its object, moves and gripper) through the camera (hard-camera)
       actuator: {}
       randomize: {mu_tors: [0.5e-3, 1.0e-3]}
+      # The camera as hard-camera has it (the preset's severe ends: 0.5 deg, +-0.5 deg bias, 50 ms late; rate
+      # 6 deg/s, 66 ms late; 30 fps), no slip sensor. With the preset's camera ranges here instead, two students
+      # succeeded on 87.5 % of the hard-camera condition's episodes (92.9 % with this), the tier about level.
+      sensors:
+        angle: {sigma: 0.008726646259971648, bias: [-0.008726646259971648, 0.008726646259971648], latency: 0.05,
+                sample_period: 0.033}
+        rate: {sigma: 0.10471975511965978, latency: 0.066, sample_period: 0.033}
+        slip: {absent: true}
+        slip_rate: {absent: true}

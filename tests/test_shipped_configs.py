@@ -88,6 +88,7 @@ def test_the_distillation_mix_restates_the_hard_preset():
     import numpy as np
 
     from pivot_gym.agents.distill_cli import load_distill_config
+    from pivot_gym.bench.hard import HARD_CONDITIONS
     from pivot_gym.sim2real.presets import HARD_KWARGS, HARD_MU_TORS
 
     mix = load_distill_config(CONFIG_DIR / "distill.yml").env_mix
@@ -96,4 +97,8 @@ def test_the_distillation_mix_restates_the_hard_preset():
     assert set(mix[2]["randomize"]) == set(preset) and mix[2]["move_time"] == 2.0
     for key, (low, high) in preset.items():
         np.testing.assert_allclose(mix[2]["randomize"][key], [low, high], rtol=1e-12, err_msg=key)
-    assert mix[3] == {"move_time": 2.0, "actuator": {}, "randomize": {"mu_tors": list(HARD_MU_TORS)}}
+    camera = {k: v for k, v in mix[3].items() if k != "sensors"}
+    assert camera == {"move_time": 2.0, "actuator": {}, "randomize": {"mu_tors": list(HARD_MU_TORS)}}
+    # the camera at its severe end, as the hard-camera condition reads it (YAML lists for its tuples)
+    severe = HARD_CONDITIONS["hard-camera"].env_kwargs["sensors"]
+    assert json.loads(json.dumps(mix[3]["sensors"])) == json.loads(json.dumps(severe))
