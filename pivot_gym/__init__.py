@@ -26,7 +26,7 @@ if TYPE_CHECKING:
 
 register_envs()
 
-__version__ = "0.5.1"
+__version__ = "0.6.0"
 
 # Exported names loaded on first access (PEP 562): name -> defining module.
 _LAZY = {"PivotEnv": "pivot_gym.envs.pivot_env", "PivotVectorEnv": "pivot_gym.envs.vector"}
