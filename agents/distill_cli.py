@@ -122,7 +122,7 @@ def _margin(where: str, value: Any, n_mix: int) -> float | tuple[float, ...]:
     """teacher_margin_deg: one number in its range, or a list of one per env of env_mix."""
     if not isinstance(value, list):
         return float(_number(where, value, *_MARGIN, whole=False))
-    if len(value) != max(n_mix, 1) or not n_mix:
+    if not n_mix or len(value) != n_mix:
         raise ConfigError(
             f"{where} must be a number, or a list of one number per env of env_mix ({n_mix} envs), got {brief(value)}"
         )
